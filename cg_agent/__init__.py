@@ -1,0 +1,1 @@
+"""CG-MARL: the Cooperation Graph method."""

@@ -1,0 +1,274 @@
+"""Batched core of AII (Anti-Invasion Interception); the rules are specified in ``cg_envs/aii.py``.
+
+Every array is batch-first. Movers (hunters, then invaders) share one position and one velocity array so that
+one call integrates them all; ``hunter_pos`` / ``invader_pos`` etc. are views into it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from cg_envs.core.batched import (
+    BatchedSim,
+    StepResult,
+    check_positive_int,
+    check_range,
+    validate_config_kwargs,
+)
+from cg_envs.core.kinematics import clip_unit_norm, integrate
+
+REWARD_MODES = ("sparse", "intercept_bonus")
+
+
+@dataclass(frozen=True)
+class AIIConfig:
+    """Constants of AII. Defaults are the reference values (DESIGN.md section 3)."""
+
+    n_hunters: int = 15
+    """Learning agents (the paper: n_A = 15)."""
+    n_invaders: int = 5
+    """Scripted invaders (n_I = n_A / 3 in the paper)."""
+    n_landmarks: int = 6
+    """Static landmarks to defend (n_L >= n_I in the paper)."""
+    max_cycles: int = 140
+    """Episode length; surviving it wins."""
+    reward_mode: str = "sparse"
+    """"sparse": only +1/-1 at the end (the paper); "intercept_bonus": also +0.05 per invader first held by >= 3."""
+    intercept_bonus: float = 0.05
+    """Bonus per invader in ``reward_mode="intercept_bonus"`` (reference config)."""
+    push_per_hunter: float = 0.55
+    """Each holding hunter removes this fraction of an invader's own force (reference value)."""
+    hold_radius: float = 0.3
+    """A hunter within this distance (inclusive) of an invader holds it."""
+    kill_radius: float = 0.3
+    """An invader within this distance (inclusive) of any landmark destroys it: the episode is lost."""
+    dt: float = 0.1
+    """Integration time step."""
+    damping: float = 0.25
+    """Fraction of velocity lost per step."""
+    mass: float = 14.0
+    """Mass of every mover (terminal speed (20 / 14) * 0.1 / 0.25 = 0.571)."""
+    force_gain: float = 20.0
+    """Force of a unit action."""
+    max_speed: float = 0.6
+    """Speed cap on the full 3-D norm (the reference caps only x-y; we do not copy that quirk)."""
+    hunter_spawn: float = 1.25
+    """Hunters spawn uniformly in the cube [-hunter_spawn, hunter_spawn]^3."""
+    invader_spawn_min: float = 4.0
+    """Invaders spawn at a distance in [invader_spawn_min, invader_spawn_max] from the origin."""
+    invader_spawn_max: float = 4.4
+    """See ``invader_spawn_min``."""
+    invader_elevation: float = 0.35
+    """Invader spawn elevation is uniform in (-invader_elevation * pi, invader_elevation * pi)."""
+    landmark_radius: float = 1.0
+    """Landmarks sit evenly on a ring of this radius in the plane z = 0, random phase per episode."""
+    clear_factor: float = 1.11
+    """The threat is cleared (win) once every invader is farther than clear_factor * invader_spawn_min."""
+
+    def __post_init__(self) -> None:
+        for name in ("n_hunters", "n_invaders", "n_landmarks", "max_cycles"):
+            check_positive_int(name, getattr(self, name))
+        if self.reward_mode not in REWARD_MODES:
+            raise ValueError(f"reward_mode must be one of {REWARD_MODES}, got {self.reward_mode!r}")
+        check_range("intercept_bonus", self.intercept_bonus, 0.0, 1.0)
+        check_range("push_per_hunter", self.push_per_hunter, 0.0, 10.0)
+        for name in ("hold_radius", "kill_radius", "dt", "mass", "force_gain", "max_speed", "hunter_spawn",
+                     "landmark_radius"):
+            check_range(name, getattr(self, name), 0.0, 1e6, low_open=True)
+        check_range("damping", self.damping, 0.0, 1.0, low_open=True)
+        check_range("invader_spawn_min", self.invader_spawn_min, 0.0, 1e6, low_open=True)
+        check_range("invader_spawn_max", self.invader_spawn_max, self.invader_spawn_min, 1e6)
+        check_range("invader_elevation", self.invader_elevation, 0.0, 0.5)
+        check_range("clear_factor", self.clear_factor, 1.0, 1e6, low_open=True)
+
+    @classmethod
+    def from_kwargs(cls, **kwargs) -> AIIConfig:
+        """Build a config, rejecting unknown keywords with the list of allowed ones."""
+        validate_config_kwargs(cls, kwargs)
+        return cls(**kwargs)
+
+    @property
+    def clear_distance(self) -> float:
+        """Distance from the origin beyond which every invader must be for the threat to be cleared."""
+        return self.clear_factor * self.invader_spawn_min
+
+    @property
+    def obs_dim(self) -> int:
+        """Length of one hunter's observation (168 for the defaults)."""
+        return 7 + 6 * (self.n_hunters - 1) + 7 * self.n_invaders + 7 * self.n_landmarks
+
+
+class AIISim(BatchedSim):
+    """``B`` AII episodes stepped together.
+
+    Attributes:
+        pos: mover positions, hunters then invaders, shape ``(B, H + I, 3)`` float64.
+        vel: mover velocities, shape ``(B, H + I, 3)`` float64.
+        hunter_pos, hunter_vel: views ``(B, H, 3)``.
+        invader_pos, invader_vel: views ``(B, I, 3)``.
+        landmark_pos: shape ``(B, L, 3)``.
+        landmark_alive: shape ``(B, L)`` bool.
+        invader_goal: landmark each invader heads for, chosen at reset, shape ``(B, I)`` int64.
+        bonus_paid: invader already paid its intercept bonus, shape ``(B, I)`` bool.
+        hold_count: hunters holding each invader at the start of the last step, shape ``(B, I)`` int64.
+    """
+
+    act_dim = 3
+
+    def __init__(self, config: AIIConfig | None = None, n_envs: int = 1) -> None:
+        self.config = cfg = config if config is not None else AIIConfig()
+        self.n_agents = H = cfg.n_hunters
+        I, L = cfg.n_invaders, cfg.n_landmarks  # noqa: E741 (entity-count names from the paper)
+        self.max_cycles = cfg.max_cycles
+        self.obs_dim = cfg.obs_dim
+        self.state_dim = 6 * H + 7 * I + 4 * L + 1
+        super().__init__(n_envs)
+        B = self.n_envs
+        self.pos = np.zeros((B, H + I, 3))
+        self.vel = np.zeros((B, H + I, 3))
+        self.hunter_pos, self.invader_pos = self.pos[:, :H], self.pos[:, H:]
+        self.hunter_vel, self.invader_vel = self.vel[:, :H], self.vel[:, H:]
+        self.landmark_pos = np.zeros((B, L, 3))
+        self.landmark_alive = np.ones((B, L), dtype=bool)
+        self.invader_goal = np.zeros((B, I), dtype=np.int64)
+        self.bonus_paid = np.zeros((B, I), dtype=bool)
+        self.hold_count = np.zeros((B, I), dtype=np.int64)
+        self._force = np.zeros((B, H + I, 3))
+        self._slot = np.arange(B)[:, None]
+        self._build_obs_index()
+
+    # ----------------------------------------------------------------------------------------- reset
+    def _reset_slot(self, b: int, rng: np.random.Generator) -> None:
+        cfg = self.config
+        H, I, L = cfg.n_hunters, cfg.n_invaders, cfg.n_landmarks  # noqa: E741
+        # The draw order is part of the env's definition (seeded episodes must not change between versions).
+        self.hunter_pos[b] = rng.uniform(-cfg.hunter_spawn, cfg.hunter_spawn, size=(H, 3))
+        dist = rng.uniform(cfg.invader_spawn_min, cfg.invader_spawn_max, size=I)
+        azim = rng.uniform(-np.pi, np.pi, size=I)
+        elev = rng.uniform(-cfg.invader_elevation * np.pi, cfg.invader_elevation * np.pi, size=I)
+        self.invader_pos[b] = dist[:, None] * np.stack(
+            [np.cos(elev) * np.cos(azim), np.cos(elev) * np.sin(azim), np.sin(elev)], axis=1
+        )
+        phase = rng.uniform(0.0, 2.0 * np.pi)
+        ang = phase + 2.0 * np.pi * np.arange(L) / L
+        self.landmark_pos[b] = cfg.landmark_radius * np.stack([np.cos(ang), np.sin(ang), np.zeros(L)], axis=1)
+        self.vel[b] = 0.0
+        self.landmark_alive[b] = True
+        d2 = ((self.invader_pos[b][:, None, :] - self.landmark_pos[b][None, :, :]) ** 2).sum(-1)
+        self.invader_goal[b] = d2.argmin(1)
+        self.bonus_paid[b] = False
+        self.hold_count[b] = 0
+
+    # ----------------------------------------------------------------------------------------- step
+    def _hold_counts(self) -> np.ndarray:
+        """Hunters within ``hold_radius`` of each invader now, shape ``(B, I)`` int64."""
+        diff = self.hunter_pos[:, :, None, :] - self.invader_pos[:, None, :, :]  # (B, H, I, 3)
+        d2 = np.einsum("bhid,bhid->bhi", diff, diff)
+        return (d2 <= self.config.hold_radius**2).sum(1)
+
+    def _step(self, actions: np.ndarray) -> StepResult:
+        cfg = self.config
+        H = cfg.n_hunters
+        # 1. hold counts from the positions at the start of the step
+        n_hold = self._hold_counts()
+        self.hold_count = n_hold
+        # 2. forces: hunters from their (norm-clipped) actions, invaders toward their landmark
+        self._force[:, :H] = clip_unit_norm(actions) * cfg.force_gain
+        goal = self.landmark_pos[self._slot, self.invader_goal]  # (B, I, 3)
+        to_goal = goal - self.invader_pos
+        norm = np.sqrt(np.einsum("bid,bid->bi", to_goal, to_goal))
+        push = (1.0 - cfg.push_per_hunter * n_hold) * cfg.force_gain / np.maximum(norm, 1e-12)
+        np.multiply(to_goal, push[..., None], out=self._force[:, H:])  # factor not clamped (DESIGN.md)
+        # 3. integrate all movers
+        integrate(self.pos, self.vel, self._force, mass=cfg.mass, dt=cfg.dt, damping=cfg.damping,
+                  max_speed=cfg.max_speed)
+        # 4. end tests on the new positions: a loss beats a win in the same step
+        diff = self.invader_pos[:, :, None, :] - self.landmark_pos[:, None, :, :]  # (B, I, L, 3)
+        hit = np.einsum("bild,bild->bil", diff, diff) <= cfg.kill_radius**2
+        destroyed = hit.any(1)  # (B, L)
+        self.landmark_alive &= ~destroyed
+        loss = destroyed.any(1)
+        r2 = np.einsum("bid,bid->bi", self.invader_pos, self.invader_pos)
+        cleared = (r2 > cfg.clear_distance**2).all(1)
+        win = ~loss & (cleared | (self.t >= cfg.max_cycles))
+        reward = win.astype(np.float64) - loss
+        if cfg.reward_mode == "intercept_bonus":
+            newly = (n_hold >= 3) & ~self.bonus_paid
+            self.bonus_paid |= newly
+            reward += cfg.intercept_bonus * newly.sum(1)
+        return StepResult(reward=reward, terminated=loss | win, success=win)
+
+    # ----------------------------------------------------------------------------------------- views
+    def _build_obs_index(self) -> None:
+        """Precompute the observation as a difference of two gathers from a per-slot entity table.
+
+        Row ``k`` of hunter ``i``'s observation is ``table[idx_plus[i, k]] - table[idx_minus[i, k]]``, where
+        the table holds every entity's features and a trailing zero. Two ``np.take`` calls into preallocated
+        buffers and one subtraction build the whole ``(B, H, obs_dim)`` array with long contiguous inner
+        loops; writing small strided per-entity records was measured 3x slower here. The loops below run
+        once at construction.
+        """
+        cfg = self.config
+        H, I, L = cfg.n_hunters, cfg.n_invaders, cfg.n_landmarks  # noqa: E741
+        self._tab_inv = 6 * H
+        self._tab_lm = self._tab_inv + 7 * I
+        self._tab_time = self._tab_lm + 7 * L
+        self._tab_zero = self._tab_time + 1
+        plus = np.zeros((H, self.obs_dim), dtype=np.int64)
+        minus = np.full((H, self.obs_dim), self._tab_zero, dtype=np.int64)
+        for i in range(H):
+            own = np.arange(6 * i, 6 * i + 6)
+            plus[i, 0:6], plus[i, 6] = own, self._tab_time
+            o = 7
+            for j in (j for j in range(H) if j != i):
+                plus[i, o : o + 6], minus[i, o : o + 6] = np.arange(6 * j, 6 * j + 6), own
+                o += 6
+            for base in [self._tab_inv + 7 * k for k in range(I)] + [self._tab_lm + 7 * k for k in range(L)]:
+                plus[i, o : o + 7], minus[i, o : o + 6] = np.arange(base, base + 7), own
+                o += 7
+        self._idx_plus, self._idx_minus = plus.ravel(), minus.ravel()
+        B = self.n_envs
+        self._table = np.zeros((B, self._tab_zero + 1), dtype=np.float32)
+        self._buf_plus = np.empty((B, H * self.obs_dim), dtype=np.float32)
+        self._buf_minus = np.empty((B, H * self.obs_dim), dtype=np.float32)
+
+    def observations(self) -> np.ndarray:
+        """Egocentric observation of every hunter (layout in ``cg_envs/aii.py``).
+
+        Returns:
+            Shape ``(B, H, obs_dim)`` float32, a new array.
+        """
+        cfg = self.config
+        B, H, I, L = self.n_envs, cfg.n_hunters, cfg.n_invaders, cfg.n_landmarks  # noqa: E741
+        tab = self._table
+        hunters = tab[:, : self._tab_inv].reshape(B, H, 6)
+        hunters[..., 0:3], hunters[..., 3:6] = self.hunter_pos, self.hunter_vel
+        inv = tab[:, self._tab_inv : self._tab_lm].reshape(B, I, 7)
+        inv[..., 0:3], inv[..., 3:6] = self.invader_pos, self.invader_vel
+        inv[..., 6] = self._hold_counts() / 3.0
+        lm = tab[:, self._tab_lm : self._tab_time].reshape(B, L, 7)
+        lm[..., 0:3], lm[..., 6] = self.landmark_pos, self.landmark_alive  # columns 3:6 stay 0 (static)
+        tab[:, self._tab_time] = self.t / cfg.max_cycles
+        np.take(tab, self._idx_plus, axis=1, out=self._buf_plus)
+        np.take(tab, self._idx_minus, axis=1, out=self._buf_minus)
+        out = np.empty((B, H, self.obs_dim), dtype=np.float32)
+        np.subtract(self._buf_plus, self._buf_minus, out=out.reshape(B, H * self.obs_dim))
+        return out
+
+    def state(self) -> np.ndarray:
+        """Global entity table, flattened: hunters (pos, vel) x H, invaders (pos, vel, holders / 3) x I,
+        landmarks (pos, alive) x L, time fraction.
+
+        Returns:
+            Shape ``(B, 6H + 7I + 4L + 1)`` float32.
+        """
+        cfg = self.config
+        B, H, I = self.n_envs, cfg.n_hunters, cfg.n_invaders  # noqa: E741
+        hunters = np.concatenate([self.hunter_pos, self.hunter_vel], axis=-1).reshape(B, -1)
+        holders = self._hold_counts()[..., None] / 3.0
+        invaders = np.concatenate([self.invader_pos, self.invader_vel, holders], axis=-1).reshape(B, -1)
+        landmarks = np.concatenate([self.landmark_pos, self.landmark_alive[..., None]], axis=-1).reshape(B, -1)
+        time = (self.t / cfg.max_cycles)[:, None]
+        return np.concatenate([hunters, invaders, landmarks, time], axis=1).astype(np.float32)

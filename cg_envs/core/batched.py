@@ -1,0 +1,171 @@
+"""The contract every batched simulation core follows, and the per-slot seeding they share.
+
+A core holds ``B`` independent env slots as batch-first arrays. All randomness is drawn at reset, per slot,
+from that slot's own ``numpy.random.Generator``. Seeding with ``seed=s`` gives slot ``b`` the generator of
+``gymnasium.utils.seeding.np_random(s + b)`` (SB3's ``VecEnv.seed`` convention), which is also what a
+PettingZoo env gets from ``reset(seed=s + b)``; so slot ``b`` of a batch replays exactly the episodes of a
+single env reset with ``seed=s+b``, auto-resets included (the generator simply continues).
+
+Resets loop over the slots being reset, because each slot owns its generator; that happens once per episode,
+never per step. ``step`` is fully vectorised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+from gymnasium.utils import seeding
+
+
+@dataclass
+class StepResult:
+    """What one batched step returns. Every array is indexed by env slot first."""
+
+    reward: np.ndarray
+    """Team reward of this step, shape ``(B,)`` float64 (every agent of a slot gets the same reward)."""
+    terminated: np.ndarray
+    """Episode ended this step, shape ``(B,)`` bool. Both benchmarks end only by task rules, never truncate."""
+    success: np.ndarray
+    """Episode ended this step with the task solved, shape ``(B,)`` bool (False where not terminated)."""
+
+
+def validate_config_kwargs(cls: type, kwargs: dict) -> None:
+    """Fail on an unknown keyword instead of ignoring it (a typo must not silently use a default).
+
+    Args:
+        cls: the config dataclass.
+        kwargs: the keywords the user passed.
+
+    Raises:
+        ValueError: naming the unknown keys and listing the allowed ones.
+    """
+    allowed = {f.name for f in fields(cls)}
+    unknown = sorted(set(kwargs) - allowed)
+    if unknown:
+        raise ValueError(f"unknown argument(s) {unknown} for {cls.__name__}; allowed: {sorted(allowed)}")
+
+
+def check_positive_int(name: str, value: object) -> None:
+    """Raise ``ValueError`` unless ``value`` is an int >= 1."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+
+
+def check_range(name: str, value: object, low: float, high: float, *, low_open: bool = False) -> None:
+    """Raise ``ValueError`` unless ``low <= value <= high`` (``low < value`` if ``low_open``) and finite."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    ok = ok and np.isfinite(value) and (value > low if low_open else value >= low) and value <= high
+    if not ok:
+        bracket = "(" if low_open else "["
+        raise ValueError(f"{name} must be a number in {bracket}{low}, {high}], got {value!r}")
+
+
+class BatchedSim:
+    """Base class of the batched cores: slots, generators, time, and the step preconditions.
+
+    Subclasses set ``n_agents``, ``act_dim``, ``obs_dim``, ``state_dim`` and ``max_cycles``, and implement
+    ``_reset_slot``, ``_step`` and ``observations`` / ``state``.
+
+    Attributes:
+        n_envs: number of slots ``B``.
+        t: steps taken in the current episode of each slot, shape ``(B,)`` int64.
+        done: slot's episode has ended and it must be reset before stepping, shape ``(B,)`` bool.
+        alive: agent still in the episode, shape ``(B, N)`` bool (HCT destroys delivered workers).
+        rngs: one generator per slot.
+    """
+
+    n_agents: int
+    act_dim: int
+    obs_dim: int
+    state_dim: int
+    max_cycles: int
+
+    def __init__(self, n_envs: int) -> None:
+        check_positive_int("n_envs", n_envs)
+        self.n_envs = int(n_envs)
+        self.t = np.zeros(self.n_envs, dtype=np.int64)
+        self.done = np.ones(self.n_envs, dtype=bool)
+        self.alive = np.ones((self.n_envs, self.n_agents), dtype=bool)
+        self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.n_envs)]
+        self._has_reset = False
+
+    # ----------------------------------------------------------------------------------------- seeding
+    def seed(self, seed: int | None) -> None:
+        """Re-create every slot's generator: slot ``b`` from ``seed + b`` (fresh entropy if ``None``)."""
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        self.rngs = [seeding.np_random(None if seed is None else int(seed) + b)[0] for b in range(self.n_envs)]
+
+    # ----------------------------------------------------------------------------------------- reset
+    def reset(self, seed: int | None = None) -> None:
+        """Reset every slot; with ``seed`` given, reseed first (slot ``b`` from ``seed + b``)."""
+        if seed is not None:
+            self.seed(seed)
+        self.reset_slots(np.arange(self.n_envs))
+
+    def reset_slots(self, slots: np.ndarray) -> None:
+        """Start a new episode in the given slots, drawing from their own generators.
+
+        Args:
+            slots: slot indices, shape ``(S,)`` int (or a boolean mask of shape ``(B,)``).
+        """
+        slots = np.asarray(slots)
+        if slots.dtype == bool:
+            slots = np.flatnonzero(slots)
+        for b in slots.tolist():  # one generator per slot; once per episode, not per step
+            self._reset_slot(b, self.rngs[b])
+        self.t[slots] = 0
+        self.done[slots] = False
+        self.alive[slots] = True
+        self._has_reset = True
+
+    def _reset_slot(self, b: int, rng: np.random.Generator) -> None:
+        raise NotImplementedError
+
+    # ----------------------------------------------------------------------------------------- step
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance every slot one step.
+
+        Args:
+            actions: per-agent actions, shape ``(B, N, act_dim)``, real-valued and finite. Vectors with norm
+                above 1 are scaled to unit norm. Rows of destroyed agents are ignored.
+
+        Returns:
+            The step's rewards, terminations and success flags.
+
+        Raises:
+            RuntimeError: before the first reset, or if a slot whose episode ended was not reset.
+            ValueError: on a wrong shape, a non-real dtype or a non-finite entry (nothing is changed).
+        """
+        if not self._has_reset:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        if self.done.any():
+            bad = np.flatnonzero(self.done).tolist()
+            raise RuntimeError(f"slots {bad[:10]} have ended their episode; call reset_slots() on them first")
+        actions = np.asarray(actions)
+        expected = (self.n_envs, self.n_agents, self.act_dim)
+        if actions.shape != expected:
+            raise ValueError(f"actions must have shape {expected} (B, N, act_dim), got {actions.shape}")
+        if actions.dtype.kind not in "fiu":
+            raise ValueError(f"actions must be real numbers (float or int dtype), got dtype {actions.dtype}")
+        finite = np.isfinite(actions)
+        if not finite.all():
+            b, i = np.argwhere(~finite.all(-1))[0]
+            raise ValueError(f"non-finite action (NaN or inf) for slot {b}, agent {i}: {actions[b, i]}")
+        self.t += 1  # _step sees the step count including this step (time limit: t == max_cycles)
+        result = self._step(actions)
+        self.done |= result.terminated
+        return result
+
+    def _step(self, actions: np.ndarray) -> StepResult:
+        raise NotImplementedError
+
+    # ----------------------------------------------------------------------------------------- views
+    def observations(self) -> np.ndarray:
+        """Per-agent egocentric observations, shape ``(B, N, obs_dim)`` float32, a new array each call."""
+        raise NotImplementedError
+
+    def state(self) -> np.ndarray:
+        """The global entity table, flattened, shape ``(B, state_dim)`` float32."""
+        raise NotImplementedError

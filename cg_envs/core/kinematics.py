@@ -1,0 +1,73 @@
+"""Second-order point-mass kinematics shared by both benchmarks.
+
+One update, applied in place to batch-first arrays (DESIGN.md section 3):
+
+    v <- v * (1 - damping) + (F / m) * dt
+    v <- v * min(1, max_speed / |v|)        (full-dimensional norm)
+    x <- x + v * dt
+
+The terminal speed under a constant force is ``(F / m) * dt / damping``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def clip_unit_norm(u: np.ndarray) -> np.ndarray:
+    """Scale every action vector whose norm exceeds 1 back to unit norm (DESIGN.md: "normalised compulsorily").
+
+    Args:
+        u: actions, shape ``(..., D)``.
+
+    Returns:
+        A new array of the same shape, float64, every row with norm <= 1.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    norm = np.sqrt(np.einsum("...d,...d->...", u, u))
+    scale = np.where(norm > 1.0, 1.0 / np.maximum(norm, 1e-300), 1.0)
+    return u * scale[..., None]
+
+
+def unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Zero-safe unit vectors: rows with norm below ``eps`` stay zero.
+
+    Args:
+        v: vectors, shape ``(..., D)``.
+        eps: norms below this are treated as zero.
+
+    Returns:
+        Unit vectors, shape ``(..., D)``.
+    """
+    norm = np.sqrt(np.einsum("...d,...d->...", v, v))
+    return v * np.where(norm > eps, 1.0 / np.maximum(norm, eps), 0.0)[..., None]
+
+
+def integrate(
+    pos: np.ndarray,
+    vel: np.ndarray,
+    force: np.ndarray,
+    *,
+    mass: float,
+    dt: float,
+    damping: float,
+    max_speed: float,
+) -> None:
+    """Advance movers one step in place.
+
+    Args:
+        pos: positions, shape ``(B, M, D)``, updated in place.
+        vel: velocities, shape ``(B, M, D)``, updated in place.
+        force: forces, shape ``(B, M, D)``.
+        mass: mass of every mover.
+        dt: time step.
+        damping: fraction of velocity lost per step.
+        max_speed: speed cap on the full-dimensional norm.
+    """
+    vel *= 1.0 - damping
+    vel += force * (dt / mass)
+    speed = np.sqrt(np.einsum("...d,...d->...", vel, vel))
+    over = speed > max_speed
+    if over.any():
+        vel *= np.where(over, max_speed / np.maximum(speed, 1e-300), 1.0)[..., None]
+    pos += vel * dt
