@@ -116,6 +116,8 @@ class AIISim(BatchedSim):
     """
 
     act_dim = 3
+    slot_arrays = (*BatchedSim.slot_arrays, "pos", "vel", "landmark_pos", "landmark_alive", "invader_goal",
+                   "bonus_paid", "hold_count")
 
     def __init__(self, config: AIIConfig | None = None, n_envs: int = 1) -> None:
         self.config = cfg = config if config is not None else AIIConfig()
@@ -128,16 +130,23 @@ class AIISim(BatchedSim):
         B = self.n_envs
         self.pos = np.zeros((B, H + I, 3))
         self.vel = np.zeros((B, H + I, 3))
-        self.hunter_pos, self.invader_pos = self.pos[:, :H], self.pos[:, H:]
-        self.hunter_vel, self.invader_vel = self.vel[:, :H], self.vel[:, H:]
         self.landmark_pos = np.zeros((B, L, 3))
         self.landmark_alive = np.ones((B, L), dtype=bool)
         self.invader_goal = np.zeros((B, I), dtype=np.int64)
         self.bonus_paid = np.zeros((B, I), dtype=bool)
         self.hold_count = np.zeros((B, I), dtype=np.int64)
-        self._force = np.zeros((B, H + I, 3))
-        self._slot = np.arange(B)[:, None]
         self._build_obs_index()
+        self._bind_buffers()
+
+    def _bind_buffers(self) -> None:
+        B, H = self.n_envs, self.config.n_hunters
+        self.hunter_pos, self.invader_pos = self.pos[:, :H], self.pos[:, H:]
+        self.hunter_vel, self.invader_vel = self.vel[:, :H], self.vel[:, H:]
+        self._force = np.zeros(self.pos.shape)
+        self._slot = np.arange(B)[:, None]
+        self._table = np.zeros((B, self._tab_zero + 1), dtype=np.float32)
+        self._buf_plus = np.empty((B, H * self.obs_dim), dtype=np.float32)
+        self._buf_minus = np.empty((B, H * self.obs_dim), dtype=np.float32)
 
     # ----------------------------------------------------------------------------------------- reset
     def _reset_slot(self, b: int, rng: np.random.Generator) -> None:
@@ -229,10 +238,6 @@ class AIISim(BatchedSim):
                 plus[i, o : o + 7], minus[i, o : o + 6] = np.arange(base, base + 7), own
                 o += 7
         self._idx_plus, self._idx_minus = plus.ravel(), minus.ravel()
-        B = self.n_envs
-        self._table = np.zeros((B, self._tab_zero + 1), dtype=np.float32)
-        self._buf_plus = np.empty((B, H * self.obs_dim), dtype=np.float32)
-        self._buf_minus = np.empty((B, H * self.obs_dim), dtype=np.float32)
 
     def observations(self) -> np.ndarray:
         """Egocentric observation of every hunter (layout in ``cg_envs/aii.py``).

@@ -13,6 +13,7 @@ never per step. ``step`` is fully vectorised.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import ClassVar
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -61,6 +62,11 @@ def check_range(name: str, value: object, low: float, high: float, *, low_open: 
         raise ValueError(f"{name} must be a number in {bracket}{low}, {high}], got {value!r}")
 
 
+def _check_seed(seed: object) -> None:
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+
+
 class BatchedSim:
     """Base class of the batched cores: slots, generators, time, and the step preconditions.
 
@@ -80,6 +86,8 @@ class BatchedSim:
     obs_dim: int
     state_dim: int
     max_cycles: int
+    slot_arrays: ClassVar[tuple[str, ...]] = ("t", "done", "alive")
+    """Names of every per-slot state array (leading axis B); subclasses extend it."""
 
     def __init__(self, n_envs: int) -> None:
         check_positive_int("n_envs", n_envs)
@@ -93,9 +101,17 @@ class BatchedSim:
     # ----------------------------------------------------------------------------------------- seeding
     def seed(self, seed: int | None) -> None:
         """Re-create every slot's generator: slot ``b`` from ``seed + b`` (fresh entropy if ``None``)."""
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-            raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+        _check_seed(seed)
         self.rngs = [seeding.np_random(None if seed is None else int(seed) + b)[0] for b in range(self.n_envs)]
+
+    def seed_slots(self, seeds: list[int | None]) -> None:
+        """Re-create each slot's generator from its own seed (``None`` keeps that slot's generator)."""
+        if len(seeds) != self.n_envs:
+            raise ValueError(f"need one seed per slot ({self.n_envs}), got {len(seeds)}")
+        for b, seed in enumerate(seeds):
+            _check_seed(seed)
+            if seed is not None:
+                self.rngs[b] = seeding.np_random(int(seed))[0]
 
     # ----------------------------------------------------------------------------------------- reset
     def reset(self, seed: int | None = None) -> None:
@@ -122,6 +138,34 @@ class BatchedSim:
 
     def _reset_slot(self, b: int, rng: np.random.Generator) -> None:
         raise NotImplementedError
+
+    # ----------------------------------------------------------------------------------------- subsets
+    def subset(self, slots: np.ndarray) -> BatchedSim:
+        """A sim over copies of the given slots' state, sharing this sim's generators and constant tables.
+
+        Used to step only some slots (e.g. the Cooperation Graph env, where slots in their head start take
+        no env steps) at the cost of the active slots only; ``write_back`` stores the result.
+
+        Args:
+            slots: slot indices, shape ``(S,)`` int.
+        """
+        slots = np.asarray(slots, dtype=np.int64)
+        sub = object.__new__(type(self))
+        sub.__dict__.update(self.__dict__)
+        sub.n_envs = int(slots.size)
+        for name in self.slot_arrays:
+            setattr(sub, name, getattr(self, name)[slots])
+        sub.rngs = [self.rngs[b] for b in slots.tolist()]
+        sub._bind_buffers()
+        return sub
+
+    def write_back(self, sub: BatchedSim, slots: np.ndarray) -> None:
+        """Store the state of ``sub`` (made by ``subset(slots)``) back into the given slots."""
+        for name in self.slot_arrays:
+            getattr(self, name)[slots] = getattr(sub, name)
+
+    def _bind_buffers(self) -> None:
+        """(Re)create views into the state arrays and scratch buffers sized by ``n_envs``."""
 
     # ----------------------------------------------------------------------------------------- step
     def step(self, actions: np.ndarray) -> StepResult:

@@ -1,0 +1,259 @@
+"""The batched single-controller core of CG-MARL: graph adjustments, cluster-actions and Time Step Degeneration.
+
+One controller per env slot acts only by adjusting its Cooperation Graph; the agents act through the
+cluster-action of their cluster's target. ``CGEnv`` (Gymnasium) and ``CGVecEnv`` (SB3) are thin views over
+this core, so they cannot disagree.
+
+Time Step Degeneration (DESIGN.md section 6). The env-step counts ``s`` at which the controller decides are
+``s < head_start_steps`` (``head_start_moves`` decisions there, with no env step between them) and then every
+``s >= head_start_steps`` with ``s % t_deg == 0`` (one decision each). Between two decisions the env runs
+with the graph unchanged, and the env reward of those steps is summed, undiscounted, onto the earlier
+decision, so an episode's CG rewards sum exactly to its env return. With the AII defaults (1 x 15, then
+every 5 steps of 140) an episode has 15 + 27 = 42 decisions; HCT (4 x 3, then every 25 of 150) has
+12 + 5 = 17. ``t_deg=1`` decides at every env step.
+
+Stepping only the slots that need it: after a decision, slot ``b`` needs ``need[b]`` env steps before its
+next decision (0 during the head start). Slots with the same remaining need are stepped together on a
+compact subset of the core (``BatchedSim.subset``), so slots in their head start cost nothing.
+
+Observation (``Dict``, float32, one controller per slot):
+
+| key | shape | content |
+|---|---|---|
+| ``agents`` | (N, Fa) | agent features (``cg_agent.targets``) |
+| ``targets`` | (T, Ft) | target features |
+| ``agent_cluster`` | (N, K) | one-hot: agent -> cluster |
+| ``cluster_target`` | (K, T) | one-hot: cluster -> target |
+| ``time`` | (1,) | env time fraction t / max_cycles |
+
+Action: ``MultiDiscrete([K, K, T, T])`` = ``[ac_src, ac_dst, cd_src, cd_dst]`` (paper order). Invalid
+sources (an empty cluster, a target no cluster serves) are no-ops here; the policy masks them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import gymnasium
+import numpy as np
+
+from cg_agent.cluster_actions import ClusterContext, get_cluster_action
+from cg_agent.graph import CooperationGraph
+from cg_agent.targets import make_targets
+from cg_envs import get_entry
+from cg_envs.core.batched import check_positive_int
+
+# reference TSD schedule and graph size per env (DESIGN.md section 6); AII's K = n_invaders is our choice
+ENV_DEFAULTS = {
+    "aii": dict(n_clusters=5, t_deg=5, head_start_steps=1, head_start_moves=15),
+    "hct": dict(n_clusters=6, t_deg=25, head_start_steps=4, head_start_moves=3),
+}
+
+
+@dataclass(frozen=True)
+class CGConfig:
+    """Configuration of the Cooperation Graph env. ``None`` fields take the env's default (``ENV_DEFAULTS``)."""
+
+    env: str = "aii"
+    """Benchmark: "aii" or "hct"."""
+    env_kwargs: dict = field(default_factory=dict)
+    """Keyword arguments of the benchmark (its config fields)."""
+    n_clusters: int | None = None
+    """Clusters K (AII 5 = one per invader, our choice; HCT 6, the paper's best)."""
+    t_deg: int | None = None
+    """Env steps between decisions after the head start (AII 5, HCT 25, reference); 1 disables TSD."""
+    head_start_steps: int | None = None
+    """Env steps at the start of an episode with several decisions each (AII 1, HCT 4, reference)."""
+    head_start_moves: int | None = None
+    """Decisions per head-start env step (AII 15, HCT 3, reference)."""
+    cluster_action: str = "lead_pursuit"
+    """Registered cluster-action (``cg_agent.cluster_actions``)."""
+    lead: float = 0.8
+    """Lead factor on the target velocity in the cluster-action."""
+    gathering_points: bool | None = None
+    """Add gathering-point targets (AII: 4, default on; HCT: 1 at the origin, default off)."""
+    init_draws: int = 20
+    """Random graphs drawn at initialisation; the one with the highest cluster-occupancy entropy is kept."""
+    graph_seed: int = 0
+    """Seed of the initial-graph draw (fixed for a whole run, restored at every reset)."""
+
+    def __post_init__(self) -> None:
+        get_entry(self.env)
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"env_kwargs must be a dict, got {type(self.env_kwargs).__name__}")
+        for name in ("n_clusters", "t_deg", "head_start_moves"):
+            value = getattr(self, name)
+            if value is not None:
+                check_positive_int(name, value)
+        hs = self.head_start_steps
+        if hs is not None and (isinstance(hs, bool) or not isinstance(hs, (int, np.integer)) or hs < 0):
+            raise ValueError(f"head_start_steps must be an integer >= 0, got {hs!r}")
+        check_positive_int("init_draws", self.init_draws)
+        get_cluster_action(self.cluster_action)
+
+    def resolved(self) -> CGConfig:
+        """A copy with every ``None`` replaced by the env's default."""
+        defaults = ENV_DEFAULTS[self.env]
+        return dataclasses.replace(
+            self, **{k: v for k, v in defaults.items() if getattr(self, k) is None}
+        )
+
+    @classmethod
+    def from_dict(cls, d: dict) -> CGConfig:
+        """Build from a plain dict, rejecting unknown keys."""
+        allowed = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - allowed)
+        if unknown:
+            raise ValueError(f"unknown CG config key(s) {unknown}; allowed: {sorted(allowed)}")
+        return cls(**d)
+
+
+class CGCore:
+    """``B`` controllers, each adjusting the Cooperation Graph of its own env slot.
+
+    Args:
+        config: the CG configuration (``None`` fields resolved from the env's defaults).
+        n_envs: number of slots ``B``.
+
+    Attributes:
+        sim: the batched benchmark core.
+        graph: the batched Cooperation Graph.
+        moves_done: decisions already made at the current head-start env step, ``(B,)`` int.
+    """
+
+    def __init__(self, config: CGConfig, n_envs: int) -> None:
+        self.config = cfg = config.resolved()
+        entry = get_entry(cfg.env)
+        self.sim = entry.load_sim_cls()(entry.load_config_cls().from_kwargs(**cfg.env_kwargs), n_envs=n_envs)
+        self.n_envs = self.sim.n_envs
+        self.targets = make_targets(cfg.env, self.sim, cfg.gathering_points)
+        self.n_agents, self.n_clusters, self.n_targets = self.sim.n_agents, cfg.n_clusters, self.targets.n_targets
+        self.graph = CooperationGraph(self.n_envs, self.n_agents, self.n_clusters, self.n_targets)
+        rng = np.random.default_rng(cfg.graph_seed)
+        init_c, init_t, _ = CooperationGraph.entropy_init(
+            rng, self.n_agents, self.n_clusters, self.n_targets, n_draws=cfg.init_draws
+        )
+        self.graph.set_init(init_c, init_t)
+        self.cluster_action = get_cluster_action(cfg.cluster_action)
+        self.moves_done = np.zeros(self.n_envs, dtype=np.int64)
+        N, K, T = self.n_agents, self.n_clusters, self.n_targets
+        self.observation_space = gymnasium.spaces.Dict(
+            {
+                "agents": gymnasium.spaces.Box(-np.inf, np.inf, (N, self.targets.agent_dim), np.float32),
+                "targets": gymnasium.spaces.Box(-np.inf, np.inf, (T, self.targets.target_dim), np.float32),
+                "agent_cluster": gymnasium.spaces.Box(0.0, 1.0, (N, K), np.float32),
+                "cluster_target": gymnasium.spaces.Box(0.0, 1.0, (K, T), np.float32),
+                "time": gymnasium.spaces.Box(0.0, 1.0, (1,), np.float32),
+            }
+        )
+        self.action_space = gymnasium.spaces.MultiDiscrete([K, K, T, T])
+
+    # --------------------------------------------------------------------------------------------- reset
+    def reset(self, seed: int | None = None) -> None:
+        """Reset every slot (slot ``b`` seeded ``seed + b`` when given) and restore the initial graph."""
+        self.sim.reset(seed=seed)
+        self.graph.reset()
+        self.moves_done[:] = 0
+
+    def reset_slots(self, slots: np.ndarray) -> None:
+        """New episodes in the given slots (indices), from their own generators."""
+        self.sim.reset_slots(slots)
+        self.graph.reset(slots)
+        self.moves_done[slots] = 0
+
+    # --------------------------------------------------------------------------------------------- observe
+    def observe(self) -> dict[str, np.ndarray]:
+        """The controller observation of every slot (keys and shapes in the module docstring), batch-first."""
+        sim = self.sim
+        return {
+            "agents": self.targets.agent_features(sim),
+            "targets": self.targets.target_features(sim),
+            "agent_cluster": self.graph.agent_onehot(),
+            "cluster_target": self.graph.cluster_onehot(),
+            "time": (sim.t / sim.max_cycles).astype(np.float32)[:, None],
+        }
+
+    # --------------------------------------------------------------------------------------------- step
+    def steps_until_next_decision(self) -> np.ndarray:
+        """Env steps each slot must run before its next decision (0 inside a head-start step), ``(B,)``."""
+        cfg, s = self.config, self.sim.t
+        in_head = (s < cfg.head_start_steps) & (self.moves_done < cfg.head_start_moves)
+        nxt = s + 1
+        regular = np.maximum(nxt, cfg.head_start_steps)
+        regular = -(-regular // cfg.t_deg) * cfg.t_deg  # next multiple of t_deg at or after it
+        nxt = np.where(nxt < cfg.head_start_steps, nxt, regular)
+        need = np.minimum(nxt, self.sim.max_cycles) - s
+        return np.where(in_head, 0, need)
+
+    def agent_actions(self, sim, slots: np.ndarray | None = None) -> np.ndarray:
+        """Per-agent actions of the cluster-action for ``sim`` (the full core or a subset over ``slots``)."""
+        cluster_of = self.graph.cluster_of if slots is None else self.graph.cluster_of[slots]
+        target_of = self.graph.target_of if slots is None else self.graph.target_of[slots]
+        target_of_agent = np.take_along_axis(target_of, cluster_of, axis=1)
+        pos, vel = self.targets.kinematics(sim)
+        agent_pos, agent_vel = self._agent_kinematics(sim)
+        ctx = ClusterContext(
+            agent_pos=agent_pos,
+            agent_vel=agent_vel,
+            target_pos=np.take_along_axis(pos, target_of_agent[..., None], axis=1),
+            target_vel=np.take_along_axis(vel, target_of_agent[..., None], axis=1),
+            cluster_of=cluster_of,
+            target_of_agent=target_of_agent,
+            n_clusters=self.n_clusters,
+            lead=self.config.lead,
+            sim=sim,
+        )
+        return self.cluster_action(ctx)
+
+    def _agent_kinematics(self, sim) -> tuple[np.ndarray, np.ndarray]:
+        if self.config.env == "aii":
+            return sim.hunter_pos, sim.hunter_vel
+        return sim.worker_pos, sim.worker_vel
+
+    def step(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Apply one adjustment per slot, then run each slot's env up to its next decision.
+
+        Args:
+            mu: adjustments ``[ac_src, ac_dst, cd_src, cd_dst]``, shape ``(B, 4)`` int.
+
+        Returns:
+            ``(reward (B,) float64, ended (B,) bool, success (B,) bool)``: the env reward summed up to the
+            next decision, whether the episode ended, and whether it ended solved. Ended slots are not
+            reset here.
+
+        Raises:
+            ValueError: on a malformed ``mu`` (nothing changes).
+        """
+        self.graph.apply(mu)
+        self.moves_done += 1
+        need = self.steps_until_next_decision()
+        reward = np.zeros(self.n_envs)
+        ended = np.zeros(self.n_envs, dtype=bool)
+        success = np.zeros(self.n_envs, dtype=bool)
+        sub, sub_slots = None, None
+        for j in range(int(need.max(initial=0))):  # env steps within one decision interval
+            active = (need > j) & ~ended
+            if not active.any():
+                break
+            if active.all():
+                target_sim, slots = self.sim, None
+            else:
+                slots = np.flatnonzero(active)
+                if sub_slots is None or not np.array_equal(slots, sub_slots):
+                    if sub is not None:
+                        self.sim.write_back(sub, sub_slots)
+                    sub, sub_slots = self.sim.subset(slots), slots
+                target_sim = sub
+            if target_sim is self.sim and sub is not None:
+                self.sim.write_back(sub, sub_slots)
+                sub, sub_slots = None, None
+            result = target_sim.step(self.agent_actions(target_sim, slots))
+            idx = slice(None) if slots is None else slots
+            reward[idx] += result.reward
+            ended[idx] |= result.terminated
+            success[idx] |= result.success
+        if sub is not None:
+            self.sim.write_back(sub, sub_slots)
+        self.moves_done[need > 0] = 0
+        return reward, ended, success

@@ -1,0 +1,108 @@
+"""``CGVecEnv``: B Cooperation-Graph controllers as one SB3 ``VecEnv`` over the batched core (no subprocesses).
+
+SB3 conventions: each slot auto-resets when its episode ends; the final observation is in
+``infos[b]["terminal_observation"]``; ``infos[b]["is_success"]`` is set on the last decision; episodes never
+truncate (``TimeLimit.truncated`` is always False: both benchmarks end by task rules). ``seed(s)`` makes the
+next ``reset()`` seed slot ``b`` with ``s + b``, so slot ``b`` replays ``CGEnv`` reset with ``seed=s+b``. Rewards
+are the env rewards summed between decisions (Time Step Degeneration, see :mod:`cg_agent.cg_core`).
+
+``get_graph(b)`` returns slot ``b``'s graph for dashboards; ``core.graph`` exposes the batched graph, including
+the human-override methods.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+
+from cg_agent.cg_core import CGConfig, CGCore
+
+
+class CGVecEnv(VecEnv):
+    """SB3 ``VecEnv`` of ``n_envs`` CG controllers.
+
+    Args:
+        config: the CG configuration (env, TSD schedule, clusters, cluster-action).
+        n_envs: number of slots.
+    """
+
+    def __init__(self, config: CGConfig | None = None, n_envs: int = 8) -> None:
+        self.core = CGCore(config if config is not None else CGConfig(), n_envs)
+        self.config = self.core.config
+        self.render_mode = None
+        self._actions: np.ndarray | None = None
+        super().__init__(n_envs, self.core.observation_space, self.core.action_space)
+
+    # ------------------------------------------------------------------------------------------- VecEnv API
+    def reset(self) -> dict[str, np.ndarray]:
+        """Reset every slot, using the seeds given to ``seed()`` (if any) once."""
+        if all(s is not None for s in self._seeds) and self._seeds == [self._seeds[0] + b for b in range(self.num_envs)]:
+            self.core.reset(seed=self._seeds[0])
+        else:
+            self.core.sim.seed_slots(self._seeds)
+            self.core.reset()
+        self._reset_seeds()
+        self._reset_options()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self.core.observe()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        """Store the adjustments ``(B, 4)`` for ``step_wait``."""
+        self._actions = actions
+
+    def step_wait(self) -> tuple[dict[str, np.ndarray], np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        """Apply the stored adjustments; auto-reset slots whose episode ended."""
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        mu = np.asarray(self._actions)
+        self._actions = None
+        if mu.shape != (self.num_envs, 4):
+            mu = mu.reshape(self.num_envs, 4) if mu.size == 4 * self.num_envs else mu
+        reward, ended, success = self.core.step(mu)
+        obs = self.core.observe()
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if ended.any():
+            slots = np.flatnonzero(ended)
+            for b in slots.tolist():  # once per finished episode, not per step
+                infos[b] = {
+                    "terminal_observation": {k: v[b].copy() for k, v in obs.items()},
+                    "is_success": bool(success[b]),
+                    "TimeLimit.truncated": False,
+                }
+            self.core.reset_slots(slots)
+            fresh = self.core.observe()
+            for k in obs:
+                obs[k][slots] = fresh[k][slots]
+        return obs, reward.astype(np.float32), ended.copy(), infos
+
+    def close(self) -> None:
+        """Nothing to release (no subprocesses)."""
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        """The attribute of this env, once per requested slot (all slots share one core)."""
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        """Set an attribute on this env (shared by every slot)."""
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        """Call a method of this env once per requested slot."""
+        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices=None) -> list[bool]:
+        """No slot is a wrapped Gymnasium env."""
+        return [False for _ in self._get_indices(indices)]
+
+    # ------------------------------------------------------------------------------------------- extras
+    def get_graph(self, b: int = 0) -> dict:
+        """Slot ``b``'s graph as plain lists: ``{"cluster_of": [...], "target_of": [...]}``."""
+        return self.core.graph.snapshot(b)
+
+    def action_masks(self) -> np.ndarray:
+        """Valid adjustment components per slot, ``(B, K + K + T + T)`` bool (sources masked, destinations free)."""
+        ac_ok, cd_ok = self.core.graph.valid_sources()
+        B, K, T = self.num_envs, self.core.n_clusters, self.core.n_targets
+        return np.concatenate([ac_ok, np.ones((B, K), bool), cd_ok, np.ones((B, T), bool)], axis=1)

@@ -1,0 +1,26 @@
+"""Shared fixtures: the env modules and the configs every conformance test runs on."""
+
+from __future__ import annotations
+
+import functools
+
+import pytest
+
+from cg_envs import aii_v0, hct_v0
+
+# (module, kwargs): the defaults and a small config of each env
+ENV_CASES = [
+    pytest.param(aii_v0, {}, id="aii-default"),
+    pytest.param(aii_v0, dict(n_hunters=6, n_invaders=2, n_landmarks=3), id="aii-small"),
+    pytest.param(hct_v0, {}, id="hct-default"),
+    pytest.param(hct_v0, dict(n_workers=10, n_cargos=2), id="hct-small"),
+]
+
+
+class BoundModule:
+    """A stand-in env module whose factories carry fixed keyword arguments (for PettingZoo's module tests)."""
+
+    def __init__(self, module, **kwargs):
+        self.parallel_env = functools.partial(module.parallel_env, **kwargs)
+        self.env = functools.partial(module.env, **kwargs)
+        self.raw_env = functools.partial(module.raw_env, **kwargs)
