@@ -137,6 +137,9 @@ class CGCore:
         self.graph.set_init(init_c, init_t)
         self.cluster_action = get_cluster_action(cfg.cluster_action)
         self.moves_done = np.zeros(self.n_envs, dtype=np.int64)
+        self.env_step_hook = None  # optional f(core) called after every env step of the full batch (rendering)
+        self.env_steps = 0  # env slot-steps run so far (all slots together), for throughput and budgets
+        self._noop = np.zeros(2, dtype=np.int64)  # (no-op decisions, decisions) since the last pop
         N, K, T = self.n_agents, self.n_clusters, self.n_targets
         self.observation_space = gymnasium.spaces.Dict(
             {
@@ -206,6 +209,12 @@ class CGCore:
         )
         return self.cluster_action(ctx)
 
+    def pop_noop_fraction(self) -> float:
+        """Share of decisions since the last call whose adjustment changed nothing (both halves no-ops)."""
+        noop, total = self._noop
+        self._noop[:] = 0
+        return float(noop / total) if total else float("nan")
+
     def _agent_kinematics(self, sim) -> tuple[np.ndarray, np.ndarray]:
         if self.config.env == "aii":
             return sim.hunter_pos, sim.hunter_vel
@@ -225,7 +234,8 @@ class CGCore:
         Raises:
             ValueError: on a malformed ``mu`` (nothing changes).
         """
-        self.graph.apply(mu)
+        changed = self.graph.apply(mu)
+        self._noop += (int((~changed.any(1)).sum()), self.n_envs)
         self.moves_done += 1
         need = self.steps_until_next_decision()
         reward = np.zeros(self.n_envs)
@@ -249,6 +259,9 @@ class CGCore:
                 self.sim.write_back(sub, sub_slots)
                 sub, sub_slots = None, None
             result = target_sim.step(self.agent_actions(target_sim, slots))
+            self.env_steps += target_sim.n_envs
+            if self.env_step_hook is not None and slots is None:
+                self.env_step_hook(self)
             idx = slice(None) if slots is None else slots
             reward[idx] += result.reward
             ended[idx] |= result.terminated

@@ -25,6 +25,72 @@ def _cmd_rollout(args: argparse.Namespace) -> int:
     return 0
 
 
+def _default_run(env: str, method: str, seed: int) -> str:
+    return f"runs/{env}/{method}/seed{seed}"
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cg_agent.train import train
+    from cg_agent.train_config import load_config
+
+    if args.episodes is not None and args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.minutes is not None and args.minutes <= 0:
+        raise ValueError(f"--minutes must be > 0, got {args.minutes}")
+    if args.env is None and not args.resume:
+        raise ValueError("--env is required for a new run (aii or hct)")
+    if args.resume and args.run_dir is None and args.env is None:
+        raise ValueError("--resume needs --run-dir (or --env and --seed to find the default run directory)")
+    run = Path(args.run_dir or _default_run(args.env, "cg_marl", args.seed if args.seed is not None else 0))
+    if args.resume:
+        summary = train(None, run, resume=True, episodes=args.episodes, minutes=args.minutes,
+                        progress=not args.no_progress, env=args.env)
+    else:
+        cfg = load_config(args.env, args.config, args.set, seed=args.seed, episodes=args.episodes,
+                          minutes=args.minutes)
+        summary = train(cfg, run, progress=not args.no_progress)
+    print(json.dumps(summary))
+    print(f"results in {run}/ (config.json, progress.csv, eval.csv, summary.json, tb/, checkpoints/)")
+    return 0
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cg_agent.evaluation import evaluate_controller, model_controller
+    from cg_agent.train import load_run_model
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    cfg, model, graph_init = load_run_model(Path(args.run), args.checkpoint)
+    summary = evaluate_controller(model_controller(model), cfg.cg_config(), args.episodes, graph_init=graph_init)
+    out = summary.as_dict()
+    out.update(run=args.run, checkpoint=args.checkpoint, env=cfg.env)
+    print(json.dumps(out))
+    return 0
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cg_agent.render_run import replay, write_dashboard, write_gif
+    from cg_agent.train import load_run_model
+
+    cfg, model, graph_init = load_run_model(Path(args.run), args.checkpoint)
+    kwargs = {} if args.seed is None else {"seed": args.seed}
+    if args.command == "render":
+        out = replay(cfg, model, graph_init, **kwargs)
+        write_gif(out["frames"], args.gif)
+        print(f"wrote {len(out['frames'])} frames to {args.gif} (return {out['return']:.2f}, success {out['success']})")
+    else:
+        out = replay(cfg, model, graph_init, frames=False, **kwargs)
+        write_dashboard(out, args.png, title=f"{cfg.env} {args.run} (return {out['return']:.2f})")
+        print(f"wrote {args.png} ({len(out['cluster_of'])} env steps, {len(out['decisions'])} decisions)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cg-agent`` (one subparser per subcommand)."""
     parser = argparse.ArgumentParser(prog="cg-agent", description=__doc__.splitlines()[0])
@@ -36,6 +102,34 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--gif", default=None, help="also write episode 0 as an animated GIF to this path")
     p.set_defaults(func=_cmd_rollout)
+
+    p = sub.add_parser("train", help="train CG-MARL (dual-clip PPO, attention policy) on a benchmark")
+    p.add_argument("--env", choices=["aii", "hct"], default=None, help="benchmark (required for a new run)")
+    p.add_argument("--config", default=None, help="TOML config file (default: the embedded cg_agent/configs/ENV.toml)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set ppo.n_epochs=8 --set cg.t_deg=10")
+    p.add_argument("--seed", type=int, default=None, help="run seed (default: the config's)")
+    p.add_argument("--episodes", type=int, default=None, help="budget: completed training episodes")
+    p.add_argument("--minutes", type=float, default=None, help="budget: wall-clock minutes of training")
+    p.add_argument("--run-dir", default=None, help="run directory (default runs/ENV/cg_marl/seedS)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("evaluate", help="evaluate a trained run on the fixed evaluation seeds")
+    p.add_argument("run", help="run directory")
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--checkpoint", choices=["best", "latest"], default="best")
+    p.set_defaults(func=_cmd_evaluate)
+
+    for name, flag, what in (("render", "--gif", "a GIF of the scene beside the Cooperation Graph"),
+                             ("dashboard", "--png", "a PNG of cluster membership and designations over time")):
+        p = sub.add_parser(name, help=f"replay one evaluation episode of a run as {what}")
+        p.add_argument("run", help="run directory")
+        p.add_argument(flag, required=True, help="output path")
+        p.add_argument("--checkpoint", choices=["best", "latest"], default="best")
+        p.add_argument("--seed", type=int, default=None, help="episode seed (default: evaluation episode 0)")
+        p.set_defaults(func=_cmd_render)
     return parser
 
 
@@ -45,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError) as exc:
+    except (ValueError, FileNotFoundError, RuntimeError, KeyError) as exc:
         print(f"cg-agent {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

@@ -13,6 +13,14 @@ import numpy as np
 
 from cg_envs import get_entry
 
+EVAL_SEED_BASE = 1_000_000
+"""Evaluation episode ``k`` of every method uses seed ``EVAL_SEED_BASE + k`` (training seeds stay far below)."""
+
+
+def eval_seeds(n: int) -> list[int]:
+    """The fixed evaluation seeds shared by every method: ``EVAL_SEED_BASE .. EVAL_SEED_BASE + n - 1``."""
+    return list(range(EVAL_SEED_BASE, EVAL_SEED_BASE + n))
+
 
 @dataclass
 class RolloutSummary:

@@ -1,0 +1,422 @@
+"""Attention policy of CG-MARL: an SB3 ``ActorCriticPolicy`` over the Cooperation Graph observation.
+
+The controller sees the whole graph and picks one adjustment ``mu = [ac_src, ac_dst, cd_src, cd_dst]``
+(``MultiDiscrete([K, K, T, T])``). Observation (``gymnasium.spaces.Dict``, batch first):
+
+==================  ==========  =========================================
+key                 shape       meaning
+==================  ==========  =========================================
+``agents``          (N, Fa)     per-agent features
+``targets``         (T, Ft)     per-target features
+``agent_cluster``   (N, K)      one-hot: agent -> cluster
+``cluster_target``  (K, T)      one-hot: cluster -> target
+``time``            (1,)        episode time fraction
+==================  ==========  =========================================
+
+Network (``d = width``):
+
+1. Three token encoders (two-layer MLPs). Agents: features + one-hot agent id + one-hot cluster. Targets:
+   features + one-hot target id + multi-hot of the clusters designated to it. Clusters: one-hot cluster id +
+   multi-hot of its members + one-hot of its target. A one-hot id fed to the first ``Linear`` adds one column
+   of its weight, so it is implemented as a learned per-token bias of that layer (the same function, without
+   the matmul over an identity block).
+2. ``n_blocks`` extraction modules: cluster tokens attend to the agent tokens and to the target tokens; the
+   two contexts are merged with the cluster tokens by concat + MLP, added residually.
+3. Read-out: per-cluster scores (``ac_src``, ``ac_dst``) from the cluster tokens plus a pooled context
+   (mean cluster token and the time); target tokens attend to the cluster tokens, and per-target scores
+   (``cd_src``, ``cd_dst``) come from the target token, that read-out and the pooled context. Every logit is
+   a score of one cluster or one target, so the heads are permutation-aware by construction.
+4. A separate value head on the mean cluster token, the mean target token and the time.
+
+The trunk is shared by actor and critic. SB3's features extractor (a parameter-free ``FlattenExtractor``
+built by the parent class) and its MLP extractor are not used; ``_build`` creates the modules above.
+
+Attention is a hand-written single-head scaled dot-product attention with batched matmuls: the score is
+the bilinear form ``q^T W k`` and the encoded tokens serve as keys and values (2-3x faster than
+``nn.MultiheadAttention`` at 6 queries over 15-50 keys, see DESIGN.md section 6). ``W`` is applied to the
+queries, or to the keys where they are fewer (targets reading clusters), which is the same function.
+Each attention adds a learned scalar bonus (initially 1) to the scores of graph edges (cluster <-> member
+agent, cluster <-> designated target), so a cluster finds its own members and target from the start.
+
+Invalid moves are **masked, not penalised**: a move out of an empty cluster (``ac_src`` with no member) or
+out of a target no cluster is designated to (``cd_src`` with no cluster) would be a no-op, so its logit is
+set to ``MASKED_LOGIT`` and it is never sampled nor chosen by ``predict(deterministic=True)``. A penalty
+would instead spend reward signal on teaching the rule. Destinations are not masked: ``src == dst`` is the
+explicit no-op move.
+
+Measured speed, samples/s (train step = ``evaluate_actions`` + dual-clip PPO loss + backward + grad clip +
+Adam step at minibatch ``mb``; rollout = ``policy(obs)`` under ``no_grad`` at a batch of 256). Made with
+``python benchmarks/policy_speed.py`` (torch 2.13 CPU, ``torch.set_num_threads(1)``, median of 5 repeats) on a
+2-core Xeon (Sapphire Rapids, AVX-512 + AMX), the other core mostly idle. Repeated runs of one cell differ
+by up to ~15%; with other jobs busy on the box the AII width-64 cell fell to ~6k.
+
+    | shape | width | blocks | params | fp32 mb512 | fp32 mb2048 | bf16 mb512 | bf16 mb2048 | rollout B256 |
+    |---|---|---|---|---|---|---|---|---|
+    | AII | 32 | 1 | 18,888 | 16,675 | 19,921 | 15,977 | 22,333 | 42,119 |
+    | AII | 64 | 1 | 68,488 | 9,810 | 10,089 | 11,593 | 13,114 | 22,676 |
+    | AII | 128 | 1 | 259,848 | 4,441 | 4,579 | 6,238 | 7,059 | 13,568 |
+    | AII | 32 | 2 | 25,098 | 13,498 | 14,919 | 13,481 | 15,985 | 28,820 |
+    | AII | 64 | 2 | 93,194 | 6,999 | 7,490 | 8,137 | 9,465 | 18,308 |
+    | AII | 128 | 2 | 358,410 | 3,230 | 3,055 | 4,061 | 4,529 | 8,821 |
+    | HCT | 32 | 1 | 20,776 | 13,459 | 15,711 | 10,431 | 17,481 | 39,765 |
+    | HCT | 64 | 1 | 72,264 | 7,901 | 6,132 | 8,691 | 9,616 | 21,484 |
+    | HCT | 128 | 1 | 267,400 | 3,105 | 2,509 | 4,180 | 4,300 | 8,793 |
+    | HCT | 32 | 2 | 26,986 | 10,777 | 11,895 | 10,561 | 13,384 | 32,236 |
+    | HCT | 64 | 2 | 96,970 | 5,832 | 5,766 | 6,527 | 6,857 | 17,892 |
+    | HCT | 128 | 2 | 365,962 | 2,607 | 2,110 | 3,433 | 3,030 | 7,738 |
+
+Defaults chosen from it: ``width=64, n_blocks=1`` (~10k train samples/s for AII, ~6-8k for HCT, whose 50
+agent tokens make the memory-bound element-wise work ~3x larger). Width 128 with two modules (near the
+reference's size) is 3x slower. bf16 autocast was measured and **not adopted**: it gains only 1.1-1.4x in
+training; rollouts stay fp32, so the first-epoch ratio is no longer exactly 1 (measured mean |ratio - 1|
+of 0.5-0.75%, up to 3%, at equal weights); and what gain there is relies on this box's AMX/AVX-512-BF16.
+The policy does not set torch's thread count; DESIGN.md section 6 recommends one thread for training.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import MultiCategoricalDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from torch import nn
+
+#: Logit given to invalid sources. Finite (not ``-inf``) so that log-probabilities, entropies and
+#: ratios stay finite even for a row in which every source is invalid (it then becomes uniform).
+MASKED_LOGIT = -1e9
+
+OBS_KEYS = ("agents", "targets", "agent_cluster", "cluster_target", "time")
+
+
+class _TokenEncoder(nn.Module):
+    """Two-layer MLP over a set of tokens with a learned per-token id embedding.
+
+    ``act(W1 [x, onehot(i)] + b1)`` equals ``act(W1 x + e_i + b1)``; the embedding ``e`` is that weight block.
+    """
+
+    def __init__(self, in_dim: int, n_tokens: int, width: int, activation_fn: type[nn.Module]) -> None:
+        super().__init__()
+        self.inp = nn.Linear(in_dim, width)
+        self.token_id = nn.Parameter(th.randn(n_tokens, width) * 0.5)
+        self.out = nn.Linear(width, width)
+        self.act = activation_fn()
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        """Encode tokens.
+
+        Args:
+            x: (B, S, in_dim) token inputs, S = ``n_tokens``.
+
+        Returns:
+            (B, S, width) token embeddings.
+        """
+        return self.act(self.out(self.act(self.inp(x) + self.token_id)))
+
+
+class _EdgeAttention(nn.Module):
+    """Single-head scaled dot-product attention with query projection and a learned graph-edge bonus.
+
+    Keys and values are the (already encoded) tokens themselves.
+    """
+
+    def __init__(self, width: int) -> None:
+        super().__init__()
+        self.query = nn.Linear(width, width, bias=False)
+        self.edge_bonus = nn.Parameter(th.ones(()))
+        self.scale = 1.0 / math.sqrt(width)
+
+    def forward(self, queries: th.Tensor, tokens: th.Tensor, edges: th.Tensor) -> th.Tensor:
+        """Attend.
+
+        Args:
+            queries: (B, Q, d) query tokens.
+            tokens: (B, S, d) key/value tokens.
+            edges: (B, Q, S) 0/1 graph edges between queries and tokens.
+
+        Returns:
+            (B, Q, d) attention read-out.
+        """
+        # (W q) . k == q . (W^T k): project whichever side has fewer tokens (the same function)
+        if queries.shape[1] <= tokens.shape[1]:
+            keys = tokens.transpose(1, 2)
+            queries = self.query(queries) * self.scale
+        else:
+            keys = (tokens @ (self.query.weight * self.scale)).transpose(1, 2)
+        scores = th.baddbmm(edges * self.edge_bonus, queries, keys)
+        return th.bmm(th.softmax(scores, dim=-1), tokens)
+
+
+class _ExtractionBlock(nn.Module):
+    """Cluster tokens attend to agents and to targets; concat + MLP, residual."""
+
+    def __init__(self, width: int, activation_fn: type[nn.Module]) -> None:
+        super().__init__()
+        self.to_agents = _EdgeAttention(width)
+        self.to_targets = _EdgeAttention(width)
+        self.merge = nn.Sequential(nn.Linear(3 * width, width), activation_fn(), nn.Linear(width, width))
+
+    def forward(
+        self,
+        clusters: th.Tensor,
+        agents: th.Tensor,
+        targets: th.Tensor,
+        members: th.Tensor,
+        designation: th.Tensor,
+    ) -> th.Tensor:
+        """Update the cluster tokens.
+
+        Args:
+            clusters: (B, K, d).
+            agents: (B, N, d).
+            targets: (B, T, d).
+            members: (B, K, N) 0/1, cluster k contains agent n.
+            designation: (B, K, T) 0/1, cluster k is designated to target t.
+
+        Returns:
+            (B, K, d) updated cluster tokens.
+        """
+        from_agents = self.to_agents(clusters, agents, members)
+        from_targets = self.to_targets(clusters, targets, designation)
+        return clusters + self.merge(th.cat([clusters, from_agents, from_targets], dim=-1))
+
+
+class CGAttentionPolicy(ActorCriticPolicy):
+    """Actor-critic attention policy over the Cooperation Graph (see the module docstring).
+
+    Args:
+        observation_space: ``Dict`` with the keys of ``OBS_KEYS`` and the shapes of the module docstring.
+        action_space: ``MultiDiscrete([K, K, T, T])``.
+        lr_schedule: learning-rate schedule (``lr_schedule(1)`` is the initial rate).
+        width: token width ``d`` of every encoder, attention and head.
+        n_blocks: number of extraction modules (``h`` in the paper), >= 1.
+        activation_fn: activation class used in every MLP.
+        ortho_init: orthogonal initialisation as in SB3 (gain sqrt(2) for hidden layers, 0.01 for the
+            action scores, 1 for the value output).
+        use_sde: must be False (passed by SB3's on-policy algorithms; gSDE does not apply to categorical
+            actions).
+        normalize_images: accepted for SB3 compatibility; no image input exists here.
+        optimizer_class: optimizer class.
+        optimizer_kwargs: optimizer keyword arguments (default for Adam: ``eps=1e-5``, as SB3).
+
+    Raises:
+        ValueError: on a space that does not match the CG observation/action layout, ``n_blocks < 1``,
+            ``width < 1`` or ``use_sde=True``.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        lr_schedule: Schedule,
+        width: int = 64,
+        n_blocks: int = 1,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        ortho_init: bool = True,
+        use_sde: bool = False,
+        normalize_images: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        if use_sde:
+            raise ValueError("CGAttentionPolicy has categorical actions; use_sde=True is not supported")
+        if int(width) < 1:
+            raise ValueError(f"width must be >= 1, got {width}")
+        if int(n_blocks) < 1:
+            raise ValueError(f"n_blocks must be >= 1, got {n_blocks}")
+        self.n_agents, self.n_clusters, self.n_targets, self.agent_dim, self.target_dim = _graph_sizes(
+            observation_space, action_space
+        )
+        self.width = int(width)
+        self.n_blocks = int(n_blocks)
+        super().__init__(
+            observation_space,
+            action_space,
+            lr_schedule,
+            activation_fn=activation_fn,
+            ortho_init=ortho_init,
+            use_sde=False,
+            normalize_images=normalize_images,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+        )
+
+    # ------------------------------------------------------------------ construction
+    def _build(self, lr_schedule: Schedule) -> None:
+        """Create the networks and the optimizer (replaces SB3's MLP extractor and flat action net)."""
+        n, k, t, d, act = self.n_agents, self.n_clusters, self.n_targets, self.width, self.activation_fn
+        assert isinstance(self.action_dist, MultiCategoricalDistribution)
+        # encoders
+        self.agent_encoder = _TokenEncoder(self.agent_dim + k, n, d, act)
+        self.target_encoder = _TokenEncoder(self.target_dim + k, t, d, act)
+        self.cluster_encoder = _TokenEncoder(n + t, k, d, act)
+        # extraction modules
+        self.blocks = nn.ModuleList([_ExtractionBlock(d, act) for _ in range(self.n_blocks)])
+        # read-out
+        self.context = nn.Sequential(nn.Linear(d + 1, d), act())
+        self.cluster_hidden = nn.Sequential(nn.Linear(d, d), act())
+        self.cluster_scores = nn.Linear(d, 2)
+        self.target_readout = _EdgeAttention(d)
+        self.target_hidden = nn.Sequential(nn.Linear(d, d), act())
+        self.target_scores = nn.Linear(d, 2)
+        # value head
+        self.value_hidden = nn.Sequential(nn.Linear(2 * d + 1, d), act())
+        self.value_net = nn.Linear(d, 1)
+
+        if self.ortho_init:
+            self.apply(lambda m: self.init_weights(m, gain=math.sqrt(2)))
+            self.cluster_scores.apply(lambda m: self.init_weights(m, gain=0.01))
+            self.target_scores.apply(lambda m: self.init_weights(m, gain=0.01))
+            self.value_net.apply(lambda m: self.init_weights(m, gain=1.0))
+
+        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        for unused in (
+            "net_arch",
+            "log_std_init",
+            "squash_output",
+            "full_std",
+            "use_expln",
+            "features_extractor_class",
+            "features_extractor_kwargs",
+        ):
+            data.pop(unused, None)
+        data.update(width=self.width, n_blocks=self.n_blocks)
+        return data
+
+    # ------------------------------------------------------------------ network
+    def _trunk(self, obs: PyTorchObs) -> tuple[th.Tensor, th.Tensor, th.Tensor, dict[str, th.Tensor]]:
+        """Encode the graph and run the extraction modules.
+
+        Args:
+            obs: dict of (B, ...) tensors with the keys of ``OBS_KEYS``.
+
+        Returns:
+            clusters (B, K, d), targets (B, T, d), time (B, 1) and the float observation dict.
+        """
+        x = {key: obs[key].float() for key in OBS_KEYS}  # type: ignore[index]
+        agent_cluster, cluster_target = x["agent_cluster"], x["cluster_target"]
+        members = agent_cluster.transpose(1, 2)  # (B, K, N)
+        clusters_of_target = cluster_target.transpose(1, 2)  # (B, T, K)
+        agents = self.agent_encoder(th.cat([x["agents"], agent_cluster], dim=-1))
+        targets = self.target_encoder(th.cat([x["targets"], clusters_of_target], dim=-1))
+        clusters = self.cluster_encoder(th.cat([members, cluster_target], dim=-1))
+        for block in self.blocks:
+            clusters = block(clusters, agents, targets, members, cluster_target)
+        return clusters, targets, x["time"], x
+
+    def _masked_logits(
+        self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor, x: dict[str, th.Tensor]
+    ) -> th.Tensor:
+        """Per-cluster and per-target scores, invalid sources masked.
+
+        Returns:
+            (B, 2K + 2T) logits in action order ``[ac_src (K), ac_dst (K), cd_src (T), cd_dst (T)]``.
+        """
+        context = self.context(th.cat([clusters.mean(dim=1), time], dim=-1))  # (B, d)
+        c_scores = self.cluster_scores(self.cluster_hidden(clusters + context.unsqueeze(1))).float()
+        readout = self.target_readout(targets, clusters, x["cluster_target"].transpose(1, 2))
+        t_hidden = self.target_hidden(targets + readout) + context.unsqueeze(1)
+        t_scores = self.target_scores(t_hidden).float()  # (B, T, 2)
+        nonempty = x["agent_cluster"].sum(dim=1) > 0.5  # (B, K)
+        designated = x["cluster_target"].sum(dim=1) > 0.5  # (B, T)
+        ac_src = c_scores[..., 0].masked_fill(~nonempty, MASKED_LOGIT)
+        cd_src = t_scores[..., 0].masked_fill(~designated, MASKED_LOGIT)
+        return th.cat([ac_src, c_scores[..., 1], cd_src, t_scores[..., 1]], dim=1)
+
+    def _value(self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor) -> th.Tensor:
+        """Value head. Returns (B, 1)."""
+        pooled = th.cat([clusters.mean(dim=1), targets.mean(dim=1), time], dim=-1)
+        return self.value_net(self.value_hidden(pooled)).float()
+
+    def action_logits(self, obs: PyTorchObs) -> th.Tensor:
+        """Masked logits of the four heads.
+
+        Args:
+            obs: dict of (B, ...) tensors.
+
+        Returns:
+            (B, 2K + 2T) logits ``[ac_src (K), ac_dst (K), cd_src (T), cd_dst (T)]``, invalid sources at
+            ``MASKED_LOGIT``.
+        """
+        clusters, targets, time, x = self._trunk(obs)
+        return self._masked_logits(clusters, targets, time, x)
+
+    # ------------------------------------------------------------------ SB3 interface
+    def forward(self, obs: PyTorchObs, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Sample (or take the mode of) an action for each observation.
+
+        Returns:
+            actions (B, 4) int64, values (B, 1), log_prob (B,).
+        """
+        clusters, targets, time, x = self._trunk(obs)
+        distribution = self.action_dist.proba_distribution(
+            action_logits=self._masked_logits(clusters, targets, time, x)
+        )
+        actions = distribution.get_actions(deterministic=deterministic)
+        log_prob = distribution.log_prob(actions)
+        return actions.reshape((-1, *self.action_space.shape)), self._value(clusters, targets, time), log_prob
+
+    def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Value, log-likelihood and entropy of given actions.
+
+        Args:
+            obs: dict of (B, ...) tensors.
+            actions: (B, 4) actions (float or int).
+
+        Returns:
+            values (B, 1), log_prob (B,), entropy (B,).
+        """
+        clusters, targets, time, x = self._trunk(obs)
+        distribution = self.action_dist.proba_distribution(
+            action_logits=self._masked_logits(clusters, targets, time, x)
+        )
+        return self._value(clusters, targets, time), distribution.log_prob(actions), distribution.entropy()
+
+    def get_distribution(self, obs: PyTorchObs) -> MultiCategoricalDistribution:
+        """The action distribution (four independent categoricals over masked logits)."""
+        return self.action_dist.proba_distribution(action_logits=self.action_logits(obs))
+
+    def predict_values(self, obs: PyTorchObs) -> th.Tensor:
+        """Values, (B, 1)."""
+        clusters, targets, time, _ = self._trunk(obs)
+        return self._value(clusters, targets, time)
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        """Actions (B, 4); ``deterministic=True`` is the per-head argmax of the masked logits."""
+        return self.get_distribution(observation).get_actions(deterministic=deterministic)
+
+
+def _graph_sizes(
+    observation_space: spaces.Space, action_space: spaces.Space
+) -> tuple[int, int, int, int, int]:
+    """Read ``(N, K, T, Fa, Ft)`` from the spaces and check that they are consistent.
+
+    Raises:
+        ValueError: naming the first inconsistency.
+    """
+    if not isinstance(observation_space, spaces.Dict):
+        raise ValueError(f"CGAttentionPolicy needs a Dict observation space, got {observation_space}")
+    missing = [key for key in OBS_KEYS if key not in observation_space.spaces]
+    if missing:
+        raise ValueError(f"observation space lacks keys {missing}; expected {list(OBS_KEYS)}")
+    n, fa = observation_space["agents"].shape
+    t, ft = observation_space["targets"].shape
+    k = observation_space["agent_cluster"].shape[1]
+    expected = {"agent_cluster": (n, k), "cluster_target": (k, t), "time": (1,)}
+    for key, shape in expected.items():
+        got = tuple(observation_space[key].shape)
+        if got != shape:
+            raise ValueError(f"observation '{key}' has shape {got}, expected {shape}")
+    nvec = [k, k, t, t]
+    if not isinstance(action_space, spaces.MultiDiscrete) or not np.array_equal(action_space.nvec, nvec):
+        raise ValueError(f"action space must be MultiDiscrete([{k}, {k}, {t}, {t}]), got {action_space}")
+    return int(n), int(k), int(t), int(fa), int(ft)

@@ -1,0 +1,64 @@
+"""Replay one evaluation episode of a trained run: a GIF of the scene beside the graph, and the dashboard.
+
+The episode is evaluation episode 0 by default (seed ``EVAL_SEED_BASE``), played by the deterministic policy
+from the fixed graph init of the checkpoint, one frame per env step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cg_agent.cg_core import CGCore
+from cg_agent.graph_render import dashboard_png, graph_panel
+from cg_envs.rollout import EVAL_SEED_BASE
+
+
+def replay(cfg, model, graph_init, seed: int = EVAL_SEED_BASE, frames: bool = True) -> dict:
+    """Play one episode; return the per-env-step graph history and (optionally) the frames.
+
+    Returns:
+        ``{"frames": [...], "cluster_of": (S, N), "target_of": (S, K), "decisions": [env steps],
+        "return": float, "success": bool, "target_names": [...]}``.
+    """
+    core = CGCore(cfg.cg_config(), 1)
+    core.graph.set_init(*graph_init)
+    core.reset(seed=seed)
+    names = core.targets.names
+    if cfg.env == "aii":
+        from cg_envs.render.aii_render import render_aii as scene
+    else:
+        from cg_envs.render.hct_render import render_hct as scene
+    out = {"frames": [], "cluster_of": [], "target_of": [], "decisions": [], "target_names": names}
+
+    def record(c: CGCore) -> None:
+        out["cluster_of"].append(c.graph.cluster_of[0].copy())
+        out["target_of"].append(c.graph.target_of[0].copy())
+        if frames:
+            img = scene(c.sim, 0)
+            alive = c.sim.alive[0]
+            panel = graph_panel(c.graph.cluster_of[0], c.graph.target_of[0], names, img.shape[0], alive=alive)
+            out["frames"].append(np.concatenate([img, panel], axis=1))
+
+    core.env_step_hook = record
+    total, ended, success = 0.0, False, False
+    while not ended:
+        out["decisions"].append(int(core.sim.t[0]))
+        action, _ = model.predict(core.observe(), deterministic=True)
+        reward, done, solved = core.step(np.asarray(action).reshape(1, 4))
+        total += float(reward[0])
+        ended, success = bool(done[0]), bool(solved[0])
+    out.update(cluster_of=np.array(out["cluster_of"]), target_of=np.array(out["target_of"]))
+    out["return"], out["success"] = total, success
+    return out
+
+
+def write_gif(frames: list[np.ndarray], path: str, fps: int = 10) -> None:
+    """Write frames as a looping GIF."""
+    import imageio.v2 as imageio
+
+    imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
+
+
+def write_dashboard(history: dict, path: str, title: str) -> None:
+    """Write the edge-shifting dashboard PNG of a replayed episode."""
+    dashboard_png(history, history["target_names"], path, title=title)

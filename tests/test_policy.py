@@ -1,0 +1,195 @@
+"""CGAttentionPolicy: shapes, source masking, deterministic argmax, log-probs, gradients, save/load."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import MultiCategoricalDistribution
+from torch.nn import functional as F
+
+from cg_agent.policy import MASKED_LOGIT, CGAttentionPolicy, _EdgeAttention
+
+
+@pytest.fixture(autouse=True, scope="module")
+def one_torch_thread():
+    """One torch thread: two threads collapse when another process is busy (DESIGN.md section 6)."""
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(threads)
+
+
+N, K, T, FA, FT = 7, 4, 5, 6, 3
+
+
+def make_spaces(n: int = N, k: int = K, t: int = T) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
+    inf = np.inf
+    obs_space = spaces.Dict(
+        {
+            "agents": spaces.Box(-inf, inf, (n, FA), np.float32),
+            "targets": spaces.Box(-inf, inf, (t, FT), np.float32),
+            "agent_cluster": spaces.Box(0, 1, (n, k), np.float32),
+            "cluster_target": spaces.Box(0, 1, (k, t), np.float32),
+            "time": spaces.Box(0, 1, (1,), np.float32),
+        }
+    )
+    return obs_space, spaces.MultiDiscrete([k, k, t, t])
+
+
+def make_policy(**kwargs) -> CGAttentionPolicy:
+    th.manual_seed(0)
+    obs_space, act_space = make_spaces()
+    return CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, width=16, **kwargs)
+
+
+def graph_batch(cluster_of: np.ndarray, target_of: np.ndarray, seed: int = 0) -> dict[str, th.Tensor]:
+    """Observations for given graphs: cluster_of (B, N) ints in [0, K), target_of (B, K) ints in [0, T)."""
+    gen = th.Generator().manual_seed(seed)
+    batch = len(cluster_of)
+    return {
+        "agents": th.randn(batch, N, FA, generator=gen),
+        "targets": th.randn(batch, T, FT, generator=gen),
+        "agent_cluster": F.one_hot(th.as_tensor(cluster_of), K).float(),
+        "cluster_target": F.one_hot(th.as_tensor(target_of), T).float(),
+        "time": th.rand(batch, 1, generator=gen),
+    }
+
+
+def random_batch(batch: int, seed: int = 0) -> dict[str, th.Tensor]:
+    rng = np.random.default_rng(seed)
+    # cluster K-1 is always empty, target T-1 never designated
+    return graph_batch(rng.integers(0, K - 1, (batch, N)), rng.integers(0, T - 1, (batch, K)), seed)
+
+
+def split_heads(logits: th.Tensor) -> list[th.Tensor]:
+    return list(th.split(logits, [K, K, T, T], dim=1))
+
+
+def test_output_shapes():
+    policy = make_policy(n_blocks=2)
+    obs = random_batch(9)
+    actions, values, log_prob = policy(obs)
+    assert actions.shape == (9, 4) and actions.dtype == th.int64
+    assert values.shape == (9, 1)
+    assert log_prob.shape == (9,)
+    assert policy.action_logits(obs).shape == (9, 2 * K + 2 * T)
+    values, log_prob, entropy = policy.evaluate_actions(obs, actions.float())
+    assert values.shape == (9, 1) and log_prob.shape == (9,) and entropy.shape == (9,)
+    assert policy.predict_values(obs).shape == (9, 1)
+    assert isinstance(policy.get_distribution(obs), MultiCategoricalDistribution)
+    numpy_obs = {key: value.numpy() for key, value in obs.items()}
+    predicted, _ = policy.predict(numpy_obs)
+    assert predicted.shape == (9, 4)
+    single, _ = policy.predict({key: value[0] for key, value in numpy_obs.items()})
+    assert single.shape == (4,)
+
+
+def test_invalid_sources_are_masked_and_never_sampled():
+    policy = make_policy()
+    rng = np.random.default_rng(1)
+    # 8 graphs with different empty clusters / undesignated targets, tiled to 2000 rows
+    cluster_of = rng.integers(0, 2, (8, N)) * 2  # only clusters 0 and 2 are used
+    cluster_of[4:] = rng.integers(1, K, (4, N))  # clusters 1..K-1, cluster 0 empty
+    target_of = rng.integers(0, 2, (8, K)) + 3 * (np.arange(8)[:, None] % 2)  # {0,1} or {3,4}
+    rows = np.arange(2000) % 8
+    obs = graph_batch(cluster_of[rows], target_of[rows])
+    nonempty = obs["agent_cluster"].sum(dim=1) > 0
+    designated = obs["cluster_target"].sum(dim=1) > 0
+    assert not nonempty.all() and not designated.all()
+
+    logits = split_heads(policy.action_logits(obs))
+    assert th.all(logits[0][~nonempty] == MASKED_LOGIT) and th.all(logits[0][nonempty] > MASKED_LOGIT / 2)
+    assert th.all(logits[2][~designated] == MASKED_LOGIT) and th.all(logits[2][designated] > MASKED_LOGIT / 2)
+
+    with th.no_grad():
+        actions, _, log_prob = policy(obs)
+    batch = th.arange(2000)
+    assert nonempty[batch, actions[:, 0]].all(), "sampled an empty source cluster"
+    assert designated[batch, actions[:, 2]].all(), "sampled a source target with no cluster"
+    assert th.isfinite(log_prob).all()
+    # destinations are not masked: the same sample reaches empty clusters and undesignated targets
+    assert (~nonempty[batch, actions[:, 1]]).any()
+    assert (~designated[batch, actions[:, 3]]).any()
+
+
+def test_deterministic_predict_is_argmax_of_masked_logits():
+    policy = make_policy()
+    with th.no_grad():  # spread the scores so the argmax is not a near-tie
+        policy.cluster_scores.weight.normal_(0.0, 1.0)
+        policy.target_scores.weight.normal_(0.0, 1.0)
+    obs = random_batch(64, seed=3)
+    predicted, _ = policy.predict({key: value.numpy() for key, value in obs.items()}, deterministic=True)
+    with th.no_grad():
+        expected = th.stack([head.argmax(dim=1) for head in split_heads(policy.action_logits(obs))], dim=1)
+    np.testing.assert_array_equal(predicted, expected.numpy())
+    # and so never lands on an invalid source
+    assert (obs["agent_cluster"].sum(dim=1)[th.arange(64), expected[:, 0]] > 0).all()
+
+
+def test_evaluate_actions_matches_distribution():
+    policy = make_policy()
+    obs = random_batch(32, seed=4)
+    with th.no_grad():
+        actions, _, sampled_log_prob = policy(obs)
+        values, log_prob, entropy = policy.evaluate_actions(obs, actions.float())
+        distribution = policy.get_distribution(obs)
+        heads = split_heads(policy.action_logits(obs))
+    th.testing.assert_close(log_prob, distribution.log_prob(actions))
+    th.testing.assert_close(log_prob, sampled_log_prob)
+    th.testing.assert_close(entropy, distribution.entropy())
+    th.testing.assert_close(values, policy.predict_values(obs))
+    by_hand = sum(th.log_softmax(head, dim=1)[th.arange(32), actions[:, i]] for i, head in enumerate(heads))
+    th.testing.assert_close(log_prob, by_hand)
+
+
+def test_gradients_reach_every_parameter():
+    policy = make_policy(n_blocks=2)
+    obs = random_batch(16, seed=5)
+    with th.no_grad():
+        actions, _, _ = policy(obs)
+    values, log_prob, entropy = policy.evaluate_actions(obs, actions.float())
+    (values.sum() + log_prob.sum() + entropy.sum()).backward()
+    named = dict(policy.named_parameters())
+    assert any(name.startswith("agent_encoder.") for name in named)
+    for name, param in named.items():
+        assert param.grad is not None and param.grad.abs().sum() > 0, f"no gradient reaches {name}"
+
+
+@pytest.mark.parametrize("n_queries, n_tokens", [(3, 8), (8, 3)])
+def test_attention_by_hand(n_queries, n_tokens):
+    # with more queries than tokens the projection moves onto the keys; the function must not change
+    th.manual_seed(0)
+    attention = _EdgeAttention(8)
+    queries, tokens = th.randn(2, n_queries, 8), th.randn(2, n_tokens, 8)
+    edges = (th.rand(2, n_queries, n_tokens) > 0.5).float()
+    scores = attention.query(queries) @ tokens.transpose(1, 2) / 8**0.5 + attention.edge_bonus * edges
+    expected = th.softmax(scores, dim=-1) @ tokens
+    th.testing.assert_close(attention(queries, tokens, edges), expected)
+
+
+def test_save_load_round_trip(tmp_path):
+    policy = make_policy(n_blocks=2)
+    path = tmp_path / "policy.pt"
+    policy.save(str(path))
+    loaded = CGAttentionPolicy.load(str(path))
+    assert (loaded.width, loaded.n_blocks) == (16, 2)
+    obs = random_batch(8, seed=6)
+    with th.no_grad():
+        th.testing.assert_close(loaded.action_logits(obs), policy.action_logits(obs))
+        th.testing.assert_close(loaded.predict_values(obs), policy.predict_values(obs))
+
+
+def test_rejects_bad_spaces_and_arguments():
+    obs_space, act_space = make_spaces()
+    lr = lambda _: 1e-3  # noqa: E731
+    with pytest.raises(ValueError, match="MultiDiscrete"):
+        CGAttentionPolicy(obs_space, spaces.MultiDiscrete([K, K, T, T + 1]), lr)
+    bad = spaces.Dict({key: space for key, space in obs_space.spaces.items() if key != "time"})
+    with pytest.raises(ValueError, match="time"):
+        CGAttentionPolicy(bad, act_space, lr)
+    with pytest.raises(ValueError, match="n_blocks"):
+        CGAttentionPolicy(obs_space, act_space, lr, n_blocks=0)
+    with pytest.raises(ValueError, match="use_sde"):
+        CGAttentionPolicy(obs_space, act_space, lr, use_sde=True)
