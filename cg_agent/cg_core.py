@@ -43,6 +43,7 @@ from cg_agent.graph import CooperationGraph
 from cg_agent.targets import make_targets
 from cg_envs import get_entry
 from cg_envs.core.batched import check_positive_int
+from cg_envs.core.kinematics import unit
 
 # reference TSD schedule and graph size per env (DESIGN.md section 6); AII's K = n_invaders is our choice
 ENV_DEFAULTS = {
@@ -166,14 +167,19 @@ class CGCore:
         self.moves_done[slots] = 0
 
     # --------------------------------------------------------------------------------------------- observe
-    def observe(self) -> dict[str, np.ndarray]:
-        """The controller observation of every slot (keys and shapes in the module docstring), batch-first."""
-        sim = self.sim
+    def observe(self, slots: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The controller observation (keys and shapes in the module docstring), batch-first.
+
+        Args:
+            slots: slot indices ``(S,)`` to observe only those (rows in that order), or ``None`` for all.
+        """
+        sim = self.sim if slots is None else self.sim.subset(slots)
+        rows = slice(None) if slots is None else slots
         return {
             "agents": self.targets.agent_features(sim),
             "targets": self.targets.target_features(sim),
-            "agent_cluster": self.graph.agent_onehot(),
-            "cluster_target": self.graph.cluster_onehot(),
+            "agent_cluster": self.graph.agent_onehot()[rows],
+            "cluster_target": self.graph.cluster_onehot()[rows],
             "time": (sim.t / sim.max_cycles).astype(np.float32)[:, None],
         }
 
@@ -193,14 +199,19 @@ class CGCore:
         """Per-agent actions of the cluster-action for ``sim`` (the full core or a subset over ``slots``)."""
         cluster_of = self.graph.cluster_of if slots is None else self.graph.cluster_of[slots]
         target_of = self.graph.target_of if slots is None else self.graph.target_of[slots]
-        target_of_agent = np.take_along_axis(target_of, cluster_of, axis=1)
-        pos, vel = self.targets.kinematics(sim)
+        rows = np.arange(sim.n_envs)[:, None]
+        target_of_agent = target_of[rows, cluster_of]  # (B, N)
+        pos, vel = self.targets.kinematics(sim)  # (B, T, D)
         agent_pos, agent_vel = self._agent_kinematics(sim)
+        # one flat gather per table (take_along_axis on (B, T, D) was measured 10-20x slower here)
+        flat = (target_of_agent + rows * self.n_targets).ravel()
+        d = pos.shape[-1]
         ctx = ClusterContext(
             agent_pos=agent_pos,
             agent_vel=agent_vel,
-            target_pos=np.take_along_axis(pos, target_of_agent[..., None], axis=1),
-            target_vel=np.take_along_axis(vel, target_of_agent[..., None], axis=1),
+            target_pos=np.take(pos.reshape(-1, d), flat, axis=0).reshape(agent_pos.shape),
+            target_vel=np.take(vel.reshape(-1, d), flat, axis=0).reshape(agent_pos.shape),
+            target_heading=np.take(unit(vel).reshape(-1, d), flat, axis=0).reshape(agent_pos.shape),
             cluster_of=cluster_of,
             target_of_agent=target_of_agent,
             n_clusters=self.n_clusters,

@@ -72,9 +72,9 @@ class CGVecEnv(VecEnv):
                     "TimeLimit.truncated": False,
                 }
             self.core.reset_slots(slots)
-            fresh = self.core.observe()
+            fresh = self.core.observe(slots)  # only the new episodes' first observations
             for k in obs:
-                obs[k][slots] = fresh[k][slots]
+                obs[k][slots] = fresh[k]
         return obs, reward.astype(np.float32), ended.copy(), infos
 
     def close(self) -> None:

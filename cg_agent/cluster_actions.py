@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cg_envs.core.kinematics import unit
 
 
 @dataclass
@@ -38,6 +37,9 @@ class ClusterContext:
     """Position of each agent's target (its cluster's designation), ``(B, N, D)``."""
     target_vel: np.ndarray
     """Velocity of each agent's target, ``(B, N, D)``."""
+    target_heading: np.ndarray
+    """Unit velocity of each agent's target (zero for a resting target), ``(B, N, D)``; computed once per
+    target, not once per agent."""
     cluster_of: np.ndarray
     """Cluster of each agent, ``(B, N)`` int."""
     target_of_agent: np.ndarray
@@ -53,9 +55,23 @@ class ClusterContext:
 ClusterAction = Callable[[ClusterContext], np.ndarray]
 
 
+def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
+    """Zero-safe unit vectors for short last axes (D = 2 or 3): rows with norm <= ``eps`` stay zero.
+
+    The same as ``cg_envs.core.kinematics.unit`` up to rounding, and 1.5-2x faster at these shapes (it is
+    in the per-env-step path of every cluster-action). Shapes ``(..., D)``.
+    """
+    sq = v[..., 0] * v[..., 0]
+    for k in range(1, v.shape[-1]):  # a loop over coordinates
+        sq += v[..., k] * v[..., k]
+    norm = np.sqrt(sq)
+    inv = np.divide(1.0, norm, out=np.zeros_like(norm), where=norm > eps)
+    return v * inv[..., None]
+
+
 def lead_pursuit(ctx: ClusterContext) -> np.ndarray:
     """Default primitive: head for the target with a lead on its velocity. Returns ``(B, N, D)``."""
-    return unit(unit(ctx.target_pos - ctx.agent_pos) + ctx.lead * unit(ctx.target_vel))
+    return _unit(_unit(ctx.target_pos - ctx.agent_pos) + ctx.lead * ctx.target_heading)
 
 
 def arrive_together(ctx: ClusterContext) -> np.ndarray:

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cg_agent import cluster_actions
 from cg_agent.cg_core import CGConfig, CGCore
 from cg_agent.cluster_actions import (
     CLUSTER_ACTIONS,
@@ -15,6 +14,7 @@ from cg_agent.cluster_actions import (
     lead_pursuit,
     register_cluster_action,
 )
+from cg_envs.core.kinematics import unit
 
 AII_NEVER_ENDS = dict(invader_spawn_min=50.0, invader_spawn_max=51.0, clear_factor=10.0)
 
@@ -29,6 +29,7 @@ def context(agent_pos, target_pos, target_vel, lead=0.8, cluster_of=None) -> Clu
         agent_vel=np.zeros_like(agent_pos),
         target_pos=np.asarray(target_pos, dtype=float)[None],
         target_vel=np.asarray(target_vel, dtype=float)[None],
+        target_heading=unit(np.asarray(target_vel, dtype=float))[None],
         cluster_of=cluster_of,
         target_of_agent=np.zeros((1, n), dtype=np.int64),
         n_clusters=int(cluster_of.max()) + 1,
@@ -135,7 +136,7 @@ def registry_guard():
 
 def toward_origin(ctx: ClusterContext) -> np.ndarray:
     """Every agent heads for the origin, whatever its target (a deliberately different cluster-action)."""
-    return cluster_actions.unit(-ctx.agent_pos)
+    return unit(-ctx.agent_pos)
 
 
 def test_registered_cluster_action_is_used_by_the_core(registry_guard):

@@ -176,6 +176,29 @@ def test_same_seed_same_episode_and_slot_b_replays_seed_plus_b():
     assert not np.array_equal(other.cargo_pos, first.cargo_pos)
 
 
+def test_stepping_a_subset_equals_stepping_those_slots():
+    full, part = HCTSim(HCTConfig(), n_envs=4), HCTSim(HCTConfig(), n_envs=4)
+    full.reset(seed=3)
+    part.reset(seed=3)
+    group = weight_groups_in_index_order(full)
+    slots = np.array([1, 3])
+    for _ in range(60):  # long enough for deliveries (destroyed workers) in both slots
+        actions = scripted_actions(full, group)
+        full.step(actions)
+        sub = part.subset(slots)
+        sub.step(actions[slots])
+        np.testing.assert_array_equal(sub.observations(), full.observations()[slots])
+        part.write_back(sub, slots)
+    assert not full.alive[slots].all()
+    for name in HCTSim.slot_arrays:
+        np.testing.assert_array_equal(getattr(part, name)[slots], getattr(full, name)[slots], err_msg=name)
+    np.testing.assert_array_equal(part.observations()[slots], full.observations()[slots])
+    fresh = HCTSim(HCTConfig(), n_envs=4)
+    fresh.reset(seed=3)
+    np.testing.assert_array_equal(part.worker_pos[[0, 2]], fresh.worker_pos[[0, 2]])  # others untouched
+    assert (part.t[[0, 2]] == 0).all() and part.alive[[0, 2]].all()
+
+
 # --------------------------------------------------------------------------------------------- attaching
 def test_attach_radius_is_inclusive_and_nothing_beyond():
     sim = small_sim()
@@ -385,6 +408,48 @@ def test_observation_shape_dtype_new_array_and_hand_checked_entries():
     np.testing.assert_allclose(obs[1, 4, 23 + 4 * 4 : 27 + 4 * 4], [*(pos[5] - pos[4]), 0.0, 1.0], atol=1e-6)
     sim.step(np.zeros((2, 10, 2)))
     assert sim.observations()[0, 3, 6] == np.float32(1 / 150)
+
+
+def reference_observation(sim: HCTSim, b: int, i: int) -> np.ndarray:
+    """Worker i's observation in slot b, written entry by entry from the table in the module docstring."""
+    N, C = sim.n_agents, sim.config.n_cargos
+    if not sim.alive[b, i]:
+        return np.zeros(sim.obs_dim)
+    me = sim.worker_pos[b, i]
+    row = [*me, *sim.worker_vel[b, i], *(sim.attached_to[b, i] == np.arange(C)), sim.t[b] / sim.max_cycles]
+    for c in range(C):
+        weight, count, delivered = sim.cargo_weight[b, c], sim.cargo_count[b, c], sim.cargo_delivered[b, c]
+        row += [*(sim.cargo_pos[b, c] - me), weight / N, (weight - count) / N, count == weight and not delivered,
+                delivered]
+    for c in range(C):
+        row += [*(sim.dest_pos[b, c] - me)]
+    for j in range(N):
+        if j != i:
+            alive = sim.alive[b, j]
+            rel = sim.worker_pos[b, j] - me if alive else np.zeros(sim.act_dim)
+            row += [*rel, alive and sim.attached_to[b, j] >= 0, alive]
+    return np.array(row, dtype=np.float64)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_observations_match_an_entry_by_entry_reference_over_episodes(dim):
+    sim = small_sim(n_envs=3, dim=dim)
+    sim.reset(seed=4)
+    group = weight_groups_in_index_order(sim)
+    checked_dead = False
+    for t in range(120):
+        actions = scripted_actions(sim, group)
+        actions[1] = np.random.default_rng(t).uniform(-1, 1, actions[1].shape)  # slot 1 acts at random
+        result = sim.step(actions)
+        if result.terminated.any():
+            sim.reset_slots(result.terminated)  # the index tables must follow the resets
+            group[result.terminated] = weight_groups_in_index_order(sim)[result.terminated]
+        obs = sim.observations()
+        checked_dead |= not sim.alive.all()
+        for b in range(3):
+            for i in range(sim.n_agents):
+                np.testing.assert_allclose(obs[b, i], reference_observation(sim, b, i), atol=1e-6)
+    assert checked_dead
 
 
 def test_destroyed_workers_look_different_from_free_ones():

@@ -17,7 +17,8 @@ Start state (drawn from the slot's generator at reset, in this order)
    origin, at angles ``2 pi k / (2C + 1)`` (no random phase; for ``dim=3`` the circle lies in the plane
    z = 0). ``rng.permutation(2C + 1)`` shuffles them: cargo ``c`` sits on shuffled point ``c``, destination
    ``c`` (cargo c's own) on shuffled point ``C + c``; the last point is unused.
-2. Weights: integers summing to ``W = int(weight_fraction * n_workers)``. Each cargo gets the base
+2. Weights: integers summing to ``W = int(weight_fraction * n_workers)`` (Python's ``int`` of the float
+   product, so it truncates: 0.29 * 100 gives 28). Each cargo gets the base
    ``floor(0.4 W / C)`` (computed exactly as ``2W // 5C``); the rest ``R = W - C * base`` is split into
    ``C`` non-negative parts by a uniformly random weak composition (stars and bars: ``C - 1`` distinct bar
    positions out of ``R + C - 1`` drawn with ``rng.choice(..., replace=False)`` and sorted; the parts are
@@ -87,10 +88,11 @@ moving, delivered; per destination: position (d).
 Where we follow the reference code over the paper's text
 --------------------------------------------------------
 * ``dim=2`` by default, as in the reference experiments; the paper's text describes a 3-D world (``dim=3``).
-* The weight scheme (base ``floor(0.4 W / C)`` plus a random composition of the rest, ``weight_fraction`` =
-  0.8); the paper only states sum w = eta N with eta >= 0.8.
-* The layout (cargos and destinations on one shuffled circle of 2C + 1 points, workers on a central grid);
-  the paper gives no layout.
+* Weights: the paper's text asks for sum w = eta N with eta >= 0.8; the split into a base
+  ``floor(0.4 W / C)`` plus a uniformly random composition of the rest, with ``weight_fraction`` = 0.8, is
+  the reference's.
+* Layout: cargos and destinations on one shuffled circle of 2C + 1 points of radius 1.3 and the workers on a
+  central grid of spacing 0.1 are the reference's layout (DESIGN.md marks it *(ref)*).
 """
 
 from __future__ import annotations
@@ -254,7 +256,14 @@ class HCTSim(BatchedSim):
         alive: from the base class; False once a worker is destroyed, shape ``(B, N)`` bool.
         obs_offsets: start column of each observation block (``"own_pos"``, ``"own_vel"``, ``"attached"``,
             ``"time"``, ``"cargos"``, ``"destinations"``, ``"others"``).
+
+    Observation scratch buffers (two index tables and two gather buffers) take about
+    ``N (N - 1)(8 (d + 2) + 16)`` bytes per slot (118 KB for the defaults, 120 MB at ``B = 1024``);
+    ``observations`` is fastest per agent around ``B = 64`` on a 2-core box.
     """
+
+    slot_arrays = (*BatchedSim.slot_arrays, "worker_pos", "worker_vel", "attached_to", "cargo_pos", "cargo_vel",
+                   "cargo_weight", "cargo_count", "cargo_started", "cargo_delivered", "dest_pos")
 
     def __init__(self, config: HCTConfig | None = None, n_envs: int = 1) -> None:
         self.config = cfg = config if config is not None else HCTConfig()
@@ -278,11 +287,33 @@ class HCTSim(BatchedSim):
         self._points = layout_points(C, cfg.layout_radius, d)
         self._grid = worker_grid(N, cfg.grid_spacing, d)
         self._cargo_ids = np.arange(C)
+        self._zero_row = np.zeros((), dtype=np.dtype((np.void, 8 * d)))  # one d-vector of float64 zeros
+        self._build_obs_index()
+        self._bind_buffers()
+
+    def _bind_buffers(self) -> None:
+        """(Re)create the per-slot offsets and the observation scratch buffers, sized by ``n_envs``."""
+        cfg = self.config
+        B, N, C, d = self.n_envs, cfg.n_workers, cfg.n_cargos, cfg.dim
         self._bin_base = np.arange(B)[:, None] * (C + 1)  # per-slot offset of the cargo-sum bins
         self._cargo_base = np.arange(B)[:, None] * C  # per-slot offset into (B * C) cargo rows
-        self._build_obs_buffers()
+        o_w = self.obs_offsets["others"]
+        self._worker_table = np.zeros((B, 3 * d + C + 1, N), dtype=np.float32)
+        self._front = np.empty((B, o_w, N), dtype=np.float32)
+        self._slot_table = np.zeros((B, o_w), dtype=np.float32)
+        self._records = np.zeros((B, 2 * N + 1, d + 2), dtype=np.float32)
+        self._idx_plus = np.empty((B, N, N - 1), dtype=np.intp)
+        self._idx_minus = np.empty((B, N, N - 1), dtype=np.intp)
+        self._idx_alive = np.zeros((B, N), dtype=bool)  # the alive pattern the index tables were built for
+        self._idx_valid = np.zeros(B, dtype=bool)
+        self._gather_plus = np.empty((B, N, N - 1, d + 2), dtype=np.float32)
+        self._gather_minus = np.empty((B, N, N - 1, d + 2), dtype=np.float32)
 
     # ----------------------------------------------------------------------------------------- helpers
+    def _rows(self, a: np.ndarray) -> np.ndarray:
+        """View a C-contiguous float64 ``(..., d)`` array as ``(...)`` records of ``d`` floats (no copy)."""
+        return a.view(self._zero_row.dtype)[..., 0]
+
     @property
     def moving(self) -> np.ndarray:
         """Cargo is full and not delivered, so it moves next step, shape ``(B, C)`` bool."""
@@ -319,7 +350,7 @@ class HCTSim(BatchedSim):
     # ----------------------------------------------------------------------------------------- step
     def _step(self, actions: np.ndarray) -> StepResult:
         cfg = self.config
-        B, N, C, d = self.n_envs, cfg.n_workers, cfg.n_cargos, cfg.dim
+        B, C, d = self.n_envs, cfg.n_cargos, cfg.dim
         u = clip_unit_norm(actions)
         reward = np.zeros(B)
         attached = self.attached_to >= 0
@@ -344,34 +375,41 @@ class HCTSim(BatchedSim):
             self.cargo_vel[...] = 0.0
 
         # 2. free live workers integrate (others get zero force: destroyed workers have zero velocity and
-        #    stay put; carriers of a resting cargo rest on it); then carriers are put back onto their cargo
+        #    stay put; carriers of a resting cargo rest on it); then carriers are put back onto their cargo.
+        #    ``_rows`` views each d-vector as one record, so masked row copies run as one long loop.
         free = self.alive & ~attached
         force = u * cfg.force_gain
         if not free.all():
-            force[~free] = 0.0
+            np.copyto(self._rows(force), self._zero_row, where=~free)
         integrate(self.worker_pos, self.worker_vel, force, mass=cfg.mass, dt=cfg.dt, damping=cfg.damping,
                   max_speed=cfg.max_speed)
         if any_moving:
-            carried = (attached & self.alive)[..., None]
-            np.copyto(self.worker_pos, self.cargo_pos.reshape(B * C, d)[slot_cargo], where=carried)
-            np.copyto(self.worker_vel, self.cargo_vel.reshape(B * C, d)[slot_cargo], where=carried)
+            carried = attached & self.alive
+            cargo_rows = self._rows(self.cargo_pos).reshape(B * C)
+            np.copyto(self._rows(self.worker_pos), np.take(cargo_rows, slot_cargo), where=carried)
+            cargo_rows = self._rows(self.cargo_vel).reshape(B * C)
+            np.copyto(self._rows(self.worker_vel), np.take(cargo_rows, slot_cargo), where=carried)
 
         # 3. free workers in reach attach to the nearest open cargo; lowest agent index wins the seats
         seats = self.cargo_weight - self.cargo_count
         open_cargo = ~self.cargo_delivered & (seats > 0)
         if free.any() and open_cargo.any():
-            d2 = np.zeros((B, C, N))  # cargo-major so that the inner loops run over workers
-            for k in range(d):  # a loop over coordinates
-                diff = self.worker_pos[:, None, :, k] - self.cargo_pos[:, :, None, k]
-                d2 += diff * diff
-            reach = (d2 <= cfg.attach_radius**2) & open_cargo[:, :, None] & free[:, None, :]
+            # cargo-major (B, C, N) so that the inner loops run over workers; a loop over coordinates
+            d2 = np.square(self.worker_pos[:, None, :, 0] - self.cargo_pos[:, :, None, 0])
+            for k in range(1, d):
+                d2 += np.square(self.worker_pos[:, None, :, k] - self.cargo_pos[:, :, None, k])
+            reach = d2 <= cfg.attach_radius**2
+            reach &= open_cargo[:, :, None]
+            reach &= free[:, None, :]
             if reach.any():
-                choice = np.where(reach, d2, _INF).argmin(1)  # (B, N) nearest open cargo in reach
+                d2[~reach] = _INF
+                choice = d2.argmin(1)  # (B, N): the nearest open cargo in reach (ties: lowest index)
                 pick = (choice[:, None, :] == self._cargo_ids[:, None]) & reach.any(1)[:, None, :]
-                accept = pick & (np.cumsum(pick, axis=2) <= seats[:, :, None])  # lowest indices first
-                jb, jn = np.nonzero(accept.any(1))
+                if (pick.sum(2) > seats).any():  # more takers than seats somewhere: lowest indices first
+                    pick &= np.cumsum(pick, axis=2) <= seats[:, :, None]
+                jb, jn = np.nonzero(pick.any(1))
                 self.attached_to[jb, jn] = choice[jb, jn]
-                self.cargo_count += accept.sum(2)
+                self.cargo_count += pick.sum(2)
                 self.worker_pos[jb, jn] = self.cargo_pos[jb, choice[jb, jn]]
                 self.worker_vel[jb, jn] = 0.0
 
@@ -391,8 +429,8 @@ class HCTSim(BatchedSim):
         return StepResult(reward=reward, terminated=terminated, success=success)
 
     # ----------------------------------------------------------------------------------------- views
-    def _build_obs_buffers(self) -> None:
-        """Precompute index tables and scratch buffers for ``observations``.
+    def _build_obs_index(self) -> None:
+        """Precompute the constant index tables of ``observations`` (scratch buffers: ``_bind_buffers``).
 
         Both column blocks of the observation are built with gathers into preallocated buffers and one
         arithmetic pass with long inner loops: ufuncs over small strided per-entity records (inner loops of
@@ -410,7 +448,7 @@ class HCTSim(BatchedSim):
         The loops below run once at construction.
         """
         cfg = self.config
-        B, N, C, d = self.n_envs, cfg.n_workers, cfg.n_cargos, cfg.dim
+        N, C, d = cfg.n_workers, cfg.n_cargos, cfg.dim
         o_c = 2 * d + C + 1
         o_d = o_c + C * (d + 4)
         o_w = o_d + C * d
@@ -424,23 +462,14 @@ class HCTSim(BatchedSim):
             cols[o_c + c * (d + 4) : o_c + c * (d + 4) + d] = np.arange(neg, neg + d)
             cols[o_d + c * d : o_d + (c + 1) * d] = np.arange(neg, neg + d)
         self._front_cols = cols
-        self._worker_table = np.zeros((B, 3 * d + C + 1, N), dtype=np.float32)
-        self._front = np.empty((B, o_w, N), dtype=np.float32)
-        self._slot_table = np.zeros((B, o_w), dtype=np.float32)
         self._onehot_ids = np.arange(C)[None, :, None]
         others = [[j for j in range(N) if j != i] for i in range(N)]
         self._others = np.array(others, dtype=np.intp).reshape(N, N - 1)
         self._own_rows = np.repeat(N + np.arange(N, dtype=np.intp), N - 1).reshape(N, N - 1)
-        self._records = np.zeros((B, 2 * N + 1, d + 2), dtype=np.float32)
-        self._idx_plus = np.empty((B, N, N - 1), dtype=np.intp)
-        self._idx_minus = np.empty((B, N, N - 1), dtype=np.intp)
-        self._idx_alive = np.zeros((B, N), dtype=bool)  # the alive pattern the index tables were built for
-        self._gather_plus = np.empty((B, N, N - 1, d + 2), dtype=np.float32)
-        self._gather_minus = np.empty((B, N, N - 1, d + 2), dtype=np.float32)
 
     def _refresh_pair_index(self) -> None:
         """Point the others-block gathers of destroyed workers at the zero record, for slots that changed."""
-        changed = np.flatnonzero((self.alive != self._idx_alive).any(1))
+        changed = np.flatnonzero((self.alive != self._idx_alive).any(1) | ~self._idx_valid)
         if changed.size == 0:
             return
         N = self.n_agents
@@ -450,6 +479,7 @@ class HCTSim(BatchedSim):
         self._idx_plus[changed] = np.where(seen, self._others, 2 * N) + base
         self._idx_minus[changed] = np.where(seen, self._own_rows, 2 * N) + base
         self._idx_alive[changed] = alive
+        self._idx_valid[changed] = True
 
     def _cargo_features(self) -> np.ndarray:
         """Weight / N, still needed / N, moving, delivered of every cargo, shape ``(B, C, 4)`` float64."""
@@ -493,6 +523,7 @@ class HCTSim(BatchedSim):
             rec[:, :N, d + 1] = self.alive
             rec[:, N : 2 * N, :d] = rec[:, :N, :d]
             flat = rec.reshape(B * (2 * N + 1), d + 2)
+            # mode="clip": the indices are always in range, and it lets take write straight into the buffer
             np.take(flat, self._idx_plus, axis=0, out=self._gather_plus, mode="clip")
             np.take(flat, self._idx_minus, axis=0, out=self._gather_minus, mode="clip")
             np.subtract(self._gather_plus.reshape(B, N, -1), self._gather_minus.reshape(B, N, -1),
