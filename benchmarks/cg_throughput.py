@@ -135,7 +135,9 @@ def main() -> None:
             "",
             f"Command: `{command}`",
             "",
-            f"Machine: {machine()}. One process, one thread. Decisions and env-steps count every slot; "
+            f"Machine: {machine()}; load average {os.getloadavg()[0]:.1f} at the end (other processes shared "
+            "the CPUs, so absolute rates are noisy; the ratio is measured CG and raw interleaved). "
+            "One process, one thread. Decisions and env-steps count every slot; "
             f"{args.decisions} decisions per slot per run, best of {args.repeats}. Controller time excluded; "
             "raw = full-batch `sim.step` (no observations) over the same number of env-steps with the "
             "per-agent actions the CG run computed.",

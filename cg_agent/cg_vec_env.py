@@ -38,8 +38,9 @@ class CGVecEnv(VecEnv):
     # ------------------------------------------------------------------------------------------- VecEnv API
     def reset(self) -> dict[str, np.ndarray]:
         """Reset every slot, using the seeds given to ``seed()`` (if any) once."""
-        if all(s is not None for s in self._seeds) and self._seeds == [self._seeds[0] + b for b in range(self.num_envs)]:
-            self.core.reset(seed=self._seeds[0])
+        seeds = self._seeds
+        if all(s is not None for s in seeds) and seeds == [seeds[0] + b for b in range(self.num_envs)]:
+            self.core.reset(seed=seeds[0])
         else:
             self.core.sim.seed_slots(self._seeds)
             self.core.reset()

@@ -5,7 +5,7 @@ A target is an object a cluster-action can be applied to (DESIGN.md section 6, r
 | env | targets (index order) | T |
 |---|---|---|
 | AII | invaders (I), landmarks (L), gathering points (0,0,0), (1,0,0), (0,1,0), (0,0,1) | 5 + 6 + 4 = 15 |
-| HCT | cargos (C), destinations (C; destination c belongs to cargo c), optional gathering point at the origin | 4 + 4 = 8 |
+| HCT | cargos (C), destinations (C; destination c is cargo c's), optional gathering point at the origin | 4 + 4 = 8 |
 
 Features, float32, one row per agent / target:
 

@@ -1,4 +1,4 @@
-"""The single-controller CG env: TSD schedule, reward accumulation, active-subset stepping, SB3/Gymnasium APIs."""
+"""The single-controller CG env: TSD schedule, reward sums, active-subset stepping, SB3 and Gymnasium APIs."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ NOOP = np.zeros(4, dtype=np.int64)  # ac_src == ac_dst and cd_src == cd_dst: bot
 
 @pytest.fixture
 def recorded_actions(monkeypatch):
-    """Record every per-agent action array ``CGCore`` computes (one per env step), with the slots it is for."""
+    """Record every per-agent action array ``CGCore`` computes (one per env step) and the slots it is for."""
     calls: list[tuple[np.ndarray | None, np.ndarray]] = []
     original = CGCore.agent_actions
 
@@ -64,7 +64,7 @@ def assert_same_obs(a: dict, b: dict) -> None:
 
 
 def play_episode(env: CGEnv, controller, seed: int) -> tuple[list[int], list[float], dict]:
-    """One episode of ``controller`` on ``env``: the env time at each decision, the CG rewards, the last info."""
+    """Play one episode; return the env time at each decision, the CG rewards and the last info."""
     env.reset(seed=seed)
     times, rewards = [], []
     while True:
@@ -76,7 +76,7 @@ def play_episode(env: CGEnv, controller, seed: int) -> tuple[list[int], list[flo
             return times, rewards, info
 
 
-# ------------------------------------------------------------------------------------------------ TSD
+# ------------------------------------------------------------------------------------------------------- TSD
 @pytest.mark.parametrize(
     "env_name, env_kwargs, expected",
     [
@@ -95,22 +95,20 @@ def test_decision_schedule_of_a_full_length_episode(env_name, env_kwargs, expect
 
 
 @pytest.mark.parametrize(
-    "schedule, expected",
+    "schedule, expected, n_decisions",
     [
-        (dict(t_deg=1, head_start_steps=0), list(range(140))),
-        (dict(t_deg=1), [0] * 15 + list(range(1, 140))),
-        (dict(t_deg=7, head_start_steps=3, head_start_moves=2), [0, 0, 1, 1, 2, 2] + list(range(7, 140, 7))),
+        (dict(t_deg=1, head_start_steps=0), list(range(140)), 140),  # one decision per env step
+        (dict(t_deg=1), [0] * 15 + list(range(1, 140)), 15 + 139),
+        (dict(t_deg=7, head_start_steps=3, head_start_moves=2), [0, 0, 1, 1, 2, 2] + list(range(7, 140, 7)),
+         6 + 19),
     ],
     ids=["t_deg1-no-head-start", "t_deg1-default-head-start", "t_deg7-hs3x2"],
 )
-def test_decision_schedule_variants(schedule, expected):
+def test_decision_schedule_variants(schedule, expected, n_decisions):
     env = CGEnv(CGConfig(env="aii", env_kwargs=AII_NEVER_ENDS, **schedule))
     times, _, _ = play_episode(env, RandomAdjustments(seed=1), seed=0)
     assert times == expected
-    if schedule == dict(t_deg=1, head_start_steps=0):
-        assert len(times) == 140
-    if schedule == dict(t_deg=1):
-        assert len(times) == 15 + 139
+    assert len(times) == n_decisions
 
 
 def test_reset_inside_the_head_start_starts_a_fresh_schedule():
@@ -124,7 +122,7 @@ def test_reset_inside_the_head_start_starts_a_fresh_schedule():
         assert times == [0] * 15 + list(range(5, 140, 5))
 
 
-# ------------------------------------------------------------------------------------------------ rewards
+# --------------------------------------------------------------------------------------------------- rewards
 def replay_raw(env_name: str, env_kwargs: dict, seed: int, actions: list[np.ndarray]):
     """Step the raw batched sim (B = 1) from ``reset(seed)`` with the given per-agent actions."""
     entry = get_entry(env_name)
@@ -148,8 +146,10 @@ def replay_raw(env_name: str, env_kwargs: dict, seed: int, actions: list[np.ndar
     ],
     ids=["aii-sparse-scripted", "aii-bonus-scripted", "aii-sparse-random", "hct-scripted"],
 )
-def test_cg_rewards_sum_the_raw_rewards_of_each_interval(recorded_actions, env_name, env_kwargs, controller, seed):
-    """Replay the episode's per-agent actions on the raw sim: each decision's reward is the sum of its steps."""
+def test_cg_rewards_sum_the_raw_rewards_of_each_interval(
+    recorded_actions, env_name, env_kwargs, controller, seed
+):
+    """Replay the per-agent actions on the raw sim: each decision's reward is the sum of its env steps."""
     env = CGEnv(CGConfig(env=env_name, env_kwargs=env_kwargs))
     env.reset(seed=seed)
     cg_rewards, steps_before = [], []
@@ -162,7 +162,7 @@ def test_cg_rewards_sum_the_raw_rewards_of_each_interval(recorded_actions, env_n
     steps_before.append(len(recorded_actions))
     assert all(slots is None for slots, _ in recorded_actions)  # B = 1: the whole core is stepped
     raw, raw_terminated = replay_raw(env_name, env_kwargs, seed, [a for _, a in recorded_actions])
-    assert raw_terminated[-1] and not any(raw_terminated[:-1])  # the replay ends exactly where the CG episode did
+    assert raw_terminated[-1] and not any(raw_terminated[:-1])  # the replay ends where the CG episode did
     for i, r in enumerate(cg_rewards):
         interval = raw[steps_before[i] : steps_before[i + 1]]
         assert r == sum(interval, 0.0), f"decision {i}"
@@ -177,7 +177,7 @@ def test_cg_rewards_sum_the_raw_rewards_of_each_interval(recorded_actions, env_n
         assert any(r == pytest.approx(0.05) for r in nonzero)  # bonuses were paid mid-episode
 
 
-# ------------------------------------------------------------------------------------------------ subsets
+# --------------------------------------------------------------------------------------------------- subsets
 class Mixed:
     """Scripted adjustments in even slots, random ones in odd slots (so episodes end at different times)."""
 
@@ -227,7 +227,8 @@ def test_out_of_phase_batch_equals_independent_single_slot_cores(env_name, env_k
             r, e, s = core.step(mu[b : b + 1])
             assert (reward[b], ended[b], success[b]) == (r[0], e[0], s[0]), f"decision {d}, slot {b}"
             assert_same_state(slot_state(big, b), slot_state(core, 0))
-            assert_same_obs({k: v[b] for k, v in big.observe().items()}, {k: v[0] for k, v in core.observe().items()})
+            big_obs, single_obs = big.observe(), core.observe()
+            assert_same_obs({k: v[b] for k, v in big_obs.items()}, {k: v[0] for k, v in single_obs.items()})
         if ended.any():
             big.reset_slots(np.flatnonzero(ended))
             for b in np.flatnonzero(ended):
@@ -235,14 +236,15 @@ def test_out_of_phase_batch_equals_independent_single_slot_cores(env_name, env_k
     assert subset_calls, "the batch never stepped a strict subset of its slots"
 
 
-# ------------------------------------------------------------------------------------------------ vec vs single
+# --------------------------------------------------------------------------------------------- vec vs single
 @pytest.mark.parametrize(
-    "env_name, env_kwargs, n_clusters",
-    [("aii", dict(max_cycles=40), None), ("hct", dict(HCT_SMALL, max_cycles=40), 3)],
+    "env_name, env_kwargs, n_clusters, scripted, decisions",
+    [("aii", {}, None, ScriptedCGAII(), 90), ("hct", HCT_SMALL, 3, ScriptedCGHCT(), 60)],
     ids=["aii", "hct"],
 )
-def test_vec_env_slot_b_equals_cg_env_seeded_s_plus_b(env_name, env_kwargs, n_clusters):
-    B, seed, decisions = 3, 11, 45
+def test_vec_env_slot_b_equals_cg_env_seeded_s_plus_b(env_name, env_kwargs, n_clusters, scripted, decisions):
+    """Slot b replays CGEnv reset(seed=s+b), auto-resets included; episodes end at different decisions."""
+    B, seed = 4, 11
     cfg = CGConfig(env=env_name, env_kwargs=env_kwargs, n_clusters=n_clusters)
     venv = CGVecEnv(cfg, n_envs=B)
     venv.seed(seed)
@@ -251,11 +253,13 @@ def test_vec_env_slot_b_equals_cg_env_seeded_s_plus_b(env_name, env_kwargs, n_cl
     singles = [env.reset(seed=seed + b)[0] for b, env in enumerate(envs)]
     for b in range(B):
         assert_same_obs({k: v[b] for k, v in obs.items()}, singles[b])
-    rng = np.random.default_rng(0)
+    controller = Mixed(scripted)  # random adjustments lose early in odd slots, scripted ones win in even
     resets = np.zeros(B, dtype=int)
+    partial = False
     for _ in range(decisions):
-        mu = np.stack([rng.integers(0, n, B) for n in venv.action_space.nvec], axis=1)
+        mu = controller.act(venv.core)
         obs, rewards, dones, infos = venv.step(mu)
+        partial |= bool(dones.any() and not dones.all())
         for b, env in enumerate(envs):
             o, r, terminated, truncated, info = env.step(mu[b])
             assert rewards[b] == np.float32(r) and dones[b] == terminated and not truncated
@@ -269,9 +273,10 @@ def test_vec_env_slot_b_equals_cg_env_seeded_s_plus_b(env_name, env_kwargs, n_cl
                 assert "terminal_observation" not in infos[b] and "is_success" not in infos[b]
             assert_same_obs({k: v[b] for k, v in obs.items()}, o)
     assert (resets >= 2).all()  # every slot went through at least two auto-resets
+    assert partial  # some slots were reset while others went on
 
 
-# ------------------------------------------------------------------------------------------------ API checkers
+# ---------------------------------------------------------------------------------------------- API checkers
 @pytest.mark.parametrize(
     "cfg",
     [CGConfig(env="aii"), CGConfig(env="hct"), CGConfig(env="hct", env_kwargs=HCT_SMALL, n_clusters=3)],
@@ -304,14 +309,17 @@ def one_torch_thread():
 
 @pytest.mark.parametrize(
     "cfg",
-    [CGConfig(env="aii", env_kwargs=AII_SMALL, n_clusters=2), CGConfig(env="hct", env_kwargs=HCT_SMALL, n_clusters=3)],
+    [
+        CGConfig(env="aii", env_kwargs=AII_SMALL, n_clusters=2),
+        CGConfig(env="hct", env_kwargs=HCT_SMALL, n_clusters=3),
+    ],
     ids=["aii-small", "hct-small"],
 )
 def test_stock_sb3_ppo_learns_on_cg_vec_env(one_torch_thread, cfg):
     from stable_baselines3 import PPO
 
     venv = CGVecEnv(cfg, n_envs=2)
-    model = PPO("MultiInputPolicy", venv, n_steps=32, batch_size=64, n_epochs=2, seed=0, device="cpu")
+    model = PPO("MultiInputPolicy", venv, n_steps=32, batch_size=64, seed=0, device="cpu")
     model.learn(300)
     assert model.num_timesteps >= 300
     action, _ = model.predict(venv.reset(), deterministic=True)
@@ -335,7 +343,7 @@ def max_entropy_of_draws(seed: int, N: int, K: int, T: int, draws: int = 20) -> 
 
 @pytest.mark.parametrize("env_name", ["aii", "hct"])
 def test_initial_graph_is_the_max_entropy_draw_and_restored_at_every_reset(env_name):
-    cfg = CGConfig(env=env_name, env_kwargs=dict(max_cycles=30), graph_seed=17)
+    cfg = CGConfig(env=env_name, graph_seed=17)
     venv = CGVecEnv(cfg, n_envs=3)
     core = venv.core
     expect_c, expect_t = max_entropy_of_draws(17, core.n_agents, core.n_clusters, core.n_targets)
@@ -349,16 +357,17 @@ def test_initial_graph_is_the_max_entropy_draw_and_restored_at_every_reset(env_n
     # restored at reset and at every auto-reset, whatever the adjustments did in between
     onehot_c = (expect_c[:, None] == np.arange(core.n_clusters)).astype(np.float32)
     onehot_t = (expect_t[:, None] == np.arange(core.n_targets)).astype(np.float32)
-    controller = RandomAdjustments(seed=0)
+    controller = Mixed(ScriptedCGAII() if env_name == "aii" else ScriptedCGHCT())
     for _ in range(2):
         obs = venv.reset()
         for b in range(3):
             np.testing.assert_array_equal(obs["agent_cluster"][b], onehot_c)
             np.testing.assert_array_equal(obs["cluster_target"][b], onehot_t)
-        n_resets, changed = 0, False
+        n_resets, changed, partial = 0, False, False
         while n_resets < 6:
             obs, _, dones, _ = venv.step(controller.act(core))
-            changed |= not np.array_equal(core.graph.cluster_of, np.broadcast_to(expect_c, core.graph.cluster_of.shape))
+            changed |= bool((core.graph.cluster_of != expect_c).any())
+            partial |= bool(dones.any() and not dones.all())
             for b in np.flatnonzero(dones):
                 n_resets += 1
                 np.testing.assert_array_equal(core.graph.cluster_of[b], expect_c)
@@ -366,7 +375,7 @@ def test_initial_graph_is_the_max_entropy_draw_and_restored_at_every_reset(env_n
                 np.testing.assert_array_equal(core.graph.joined_at[b], np.arange(core.n_agents))
                 np.testing.assert_array_equal(obs["agent_cluster"][b], onehot_c)
                 np.testing.assert_array_equal(obs["cluster_target"][b], onehot_t)
-        assert changed
+        assert changed and partial
     env = CGEnv(cfg)
     _, info = env.reset(seed=0)
     assert info["graph"] == {"cluster_of": expect_c.tolist(), "target_of": expect_t.tolist()}
@@ -381,7 +390,7 @@ def test_entropy_of_chosen_graph_is_maximal():
     assert -(p * np.log(p)).sum() == pytest.approx(entropies.max())
 
 
-# ------------------------------------------------------------------------------------------------ human override
+# -------------------------------------------------------------------------------------------- human override
 def test_human_override_reroutes_the_cluster_action():
     env = CGEnv(CGConfig(env="aii", env_kwargs=AII_NEVER_ENDS))
     env.reset(seed=4)
@@ -411,7 +420,7 @@ def test_human_override_reroutes_the_cluster_action():
     assert core.graph.snapshot(0)["target_of"][k] == top
 
 
-# ------------------------------------------------------------------------------------------------ bad input
+# ------------------------------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize(
     "make_mu, match",
     [
@@ -498,7 +507,7 @@ def test_none_fields_resolve_to_the_reference_schedule():
     assert CGConfig(env="hct", t_deg=10).resolved().t_deg == 10
 
 
-# ------------------------------------------------------------------------------------------------ info
+# ------------------------------------------------------------------------------------------------------ info
 def test_cg_env_info_graph_and_success_flag():
     env = CGEnv(CGConfig(env="aii"))
     _, info = env.reset(seed=0)

@@ -38,11 +38,11 @@ def context(agent_pos, target_pos, target_vel, lead=0.8, cluster_of=None) -> Clu
     )
 
 
-# ------------------------------------------------------------------------------------------------ lead pursuit
+# ---------------------------------------------------------------------------------------------- lead pursuit
 def test_lead_pursuit_matches_the_formula_by_hand():
     # agent 0: target at (3, 4, 0) from the origin, moving along +z at speed 2:
     #   unit(p) = (0.6, 0.8, 0), unit(v) = (0, 0, 1); sum (0.6, 0.8, 0.8), norm sqrt(1.64)
-    # agent 1: from (1, 1, 1) to (1, 1, 3) (unit (0, 0, 1)), target moving along -x at speed 5 (unit (-1, 0, 0)):
+    # agent 1: from (1, 1, 1) to (1, 1, 3) (unit (0, 0, 1)), target moving along -x at speed 5:
     #   sum (-0.8, 0, 1), norm sqrt(1.64)
     ctx = context(
         agent_pos=[[0, 0, 0], [1, 1, 1]],
@@ -88,7 +88,7 @@ def test_arrive_together_scales_members_by_distance_over_the_farthest_in_their_c
     np.testing.assert_allclose(u, [[-0.25, 0], [-1, 0], [0, -1], [0, 0]], atol=1e-15)
 
 
-# ------------------------------------------------------------------------------------------------ behaviour
+# ------------------------------------------------------------------------------------------------- behaviour
 def arrival_steps(cluster_action: str, distances: tuple[float, ...], steps: int = 120) -> np.ndarray:
     """First env step at which each member of a cluster of three is within 0.1 of a static gathering point.
 
@@ -124,7 +124,7 @@ def test_arrive_together_arrives_as_a_group(distances):
     assert together.max() <= pursuit.max() + 2  # waiting for the farthest member costs it no time
 
 
-# ------------------------------------------------------------------------------------------------ registry
+# -------------------------------------------------------------------------------------------------- registry
 @pytest.fixture
 def registry_guard():
     """Remove whatever a test registers, so the global registry is the same before and after."""
