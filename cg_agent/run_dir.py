@@ -8,7 +8,9 @@ Layout of ``RUN``:
 | ``progress.csv`` | one row per update (``PROGRESS_COLUMNS``) |
 | ``eval.csv`` | one row per evaluation |
 | ``tb/`` | TensorBoard events (SB3 logger) |
-| ``checkpoints/latest/`` and ``checkpoints/best/`` | ``model.zip`` (SB3: policy, optimiser, counters) and ``state.json`` (our counters, eval history, graph init, RNG states) |
+| ``checkpoints/latest/``, ``checkpoints/best/`` | ``model.zip`` (SB3: policy, optimiser, counters), ``state.json`` |
+
+``state.json`` holds our counters, the evaluation history, the fixed graph init and the RNG states.
 | ``summary.json`` | final figures of the run |
 
 A checkpoint is written into a fresh temporary directory and moved into place with ``os.replace`` after the
@@ -96,7 +98,9 @@ def read_config(run: Path) -> dict:
 def check_fresh(run: Path) -> None:
     """Refuse to start a new run in a directory that already holds one (nothing is overwritten)."""
     if run.exists() and any(run.iterdir()):
-        raise RunDirError(f"{run} already exists and is not empty; use --resume to continue it or pick another --run-dir")
+        raise RunDirError(
+            f"{run} already exists and is not empty; use --resume to continue it or pick another --run-dir"
+        )
 
 
 class CSVLog:

@@ -37,8 +37,8 @@ from cg_agent.train_config import TrainConfig
 
 def make_model(cfg: TrainConfig, env):
     """A fresh ``DualClipPPO`` with the attention policy for ``cfg``."""
-    from cg_agent.ppo import DualClipPPO
     from cg_agent.policy import CGAttentionPolicy
+    from cg_agent.ppo import DualClipPPO
 
     p = cfg.ppo
     return DualClipPPO(
@@ -210,7 +210,7 @@ def train(
                     progress_bar=False, log_interval=None)
         elapsed = time.perf_counter() - start
         state["update"] += 1
-        state["episodes"], state["successes"], state["decisions"] = counter.episodes, counter.successes, counter.decisions
+        state.update(episodes=counter.episodes, successes=counter.successes, decisions=counter.decisions)
         state["env_steps"] += venv.core.env_steps - steps_before
         state["wall_seconds"] += elapsed
         logged = dict(model.logger.name_to_value)
@@ -276,7 +276,7 @@ def load_run_model(run: Path, checkpoint: str = "best"):
     cfg = TrainConfig.from_dict(read_config(run))
     model_path, state = load_state(run, checkpoint)
     if state.get("env") != cfg.env:
-        raise RunDirError(f"checkpoint {model_path} is from env {state.get('env')!r}, the run's config says {cfg.env!r}")
+        raise RunDirError(f"checkpoint {model_path} is from env {state.get('env')!r}, the run says {cfg.env!r}")
     try:
         model = DualClipPPO.load(model_path, device="cpu")
     except Exception as exc:  # a truncated or foreign zip: say which file

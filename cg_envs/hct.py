@@ -9,7 +9,7 @@ destroyed. Rewards are sparse: +0.1 when a cargo starts moving, +0.1 when it is 
 | Import | ``from cg_envs import hct_v0`` |
 | Agents | ``worker_0`` .. ``worker_{N-1}`` (N = ``n_workers`` = 50); delivered workers leave ``agents`` |
 | Action space | ``Box(-1, 1, (dim,), float32)`` per worker (``dim=2``); norm > 1 is scaled to 1 |
-| Observation space | ``Box(-inf, inf, (obs_dim,), float32)``, obs_dim = 2d + C + 1 + C(d + 4) + Cd + (N-1)(d + 2) = 237 |
+| Observation space | ``Box(-inf, inf, (obs_dim,), float32)``, obs_dim = 2d + C + 1 + C(d+4) + Cd + (N-1)(d+2) = 237 |
 | State space | ``Box(-inf, inf, (state_dim,), float32)``, the global entity table (see ``HCTSim.state``) |
 | Parallel API | yes (native); AEC through PettingZoo's ``parallel_to_aec`` |
 

@@ -67,7 +67,9 @@ def test_pickle_round_trip(module, kwargs):
 @pytest.mark.parametrize("module, kwargs", ENV_CASES)
 def test_record_video_parallel(module, kwargs, tmp_path):
     env = RecordVideoParallel(
-        module.parallel_env(render_mode="rgb_array", max_cycles=12, **kwargs), str(tmp_path), episode_trigger=lambda e: e == 0
+        module.parallel_env(render_mode="rgb_array", max_cycles=12, **kwargs),
+        str(tmp_path),
+        episode_trigger=lambda e: e == 0,
     )
     env.reset(seed=0)
     while env.agents:

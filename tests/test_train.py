@@ -37,7 +37,8 @@ def tiny_config(env: str = "aii", episodes: int = 8, **top):
 @pytest.fixture(scope="module")
 def aii_run(tmp_path_factory) -> Path:
     run = tmp_path_factory.mktemp("runs") / "aii"
-    cli("train", "--env", "aii", "--episodes", "8", "--run-dir", str(run), "--no-progress", *sum((["--set", s] for s in TINY), []))
+    overrides = [arg for s in TINY for arg in ("--set", s)]
+    cli("train", "--env", "aii", "--episodes", "8", "--run-dir", str(run), "--no-progress", *overrides)
     return run
 
 
@@ -96,7 +97,8 @@ def test_resume_continues_counters_and_history(tmp_path):
     assert updates == list(range(1, second["updates"] + 1))  # none duplicated, none lost
     before, after = resumed[first["updates"] - 1], resumed[first["updates"]]
     assert int(after["decisions"]) == int(before["decisions"]) + 4 * 8  # one more rollout of n_envs x n_steps
-    assert int(after["episodes"]) >= int(before["episodes"]) and float(after["wall_seconds"]) > float(before["wall_seconds"])
+    assert int(after["episodes"]) >= int(before["episodes"])
+    assert float(after["wall_seconds"]) > float(before["wall_seconds"])
     evals = rows(run / "eval.csv")
     assert [int(r["update"]) for r in evals] == updates
     state = json.loads((run / "checkpoints" / "latest" / "state.json").read_text())

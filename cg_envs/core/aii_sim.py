@@ -270,7 +270,7 @@ class AIISim(BatchedSim):
             Shape ``(B, 6H + 7I + 4L + 1)`` float32.
         """
         cfg = self.config
-        B, H, I = self.n_envs, cfg.n_hunters, cfg.n_invaders  # noqa: E741
+        B = self.n_envs
         hunters = np.concatenate([self.hunter_pos, self.hunter_vel], axis=-1).reshape(B, -1)
         holders = self._hold_counts()[..., None] / 3.0
         invaders = np.concatenate([self.invader_pos, self.invader_vel, holders], axis=-1).reshape(B, -1)
