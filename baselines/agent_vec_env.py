@@ -132,9 +132,7 @@ class AgentVecEnv(VecEnv):
         reward = np.where(alive, result.reward[:, None], 0.0).astype(np.float32).reshape(B * N)
         ended = result.terminated
         dones = np.repeat(ended, N)
-        obs = self.sim.observations()
-        if not self.sim.alive.all():
-            obs[~self.sim.alive] = 0.0  # black death: a destroyed agent observes zeros
+        obs = self.sim.observations()  # a destroyed agent's row is already all zeros (HCTSim's specification)
 
         envs = np.flatnonzero(ended)
         if envs.size:

@@ -266,6 +266,10 @@ def train(
         "eval_episodes": cfg.eval_episodes,
     }
     write_json_atomic(run / "summary.json", summary)
+    if state["eval_history"]:
+        from cg_agent.plots import eval_curve_png
+
+        eval_curve_png(run)
     return summary
 
 
