@@ -17,7 +17,7 @@ from cg_envs.core.batched import (
     check_range,
     validate_config_kwargs,
 )
-from cg_envs.core.kinematics import clip_unit_norm, integrate
+from cg_envs.core.kinematics import clip_unit_norm, integrate, pairwise_sq_dist, sq_norm
 
 REWARD_MODES = ("sparse", "intercept_bonus")
 
@@ -173,8 +173,7 @@ class AIISim(BatchedSim):
     # ----------------------------------------------------------------------------------------- step
     def _hold_counts(self) -> np.ndarray:
         """Hunters within ``hold_radius`` of each invader now, shape ``(B, I)`` int64."""
-        diff = self.hunter_pos[:, :, None, :] - self.invader_pos[:, None, :, :]  # (B, H, I, 3)
-        d2 = np.einsum("bhid,bhid->bhi", diff, diff)
+        d2 = pairwise_sq_dist(self.hunter_pos, self.invader_pos)  # (B, H, I)
         return (d2 <= self.config.hold_radius**2).sum(1)
 
     def _step(self, actions: np.ndarray) -> StepResult:
@@ -187,19 +186,18 @@ class AIISim(BatchedSim):
         self._force[:, :H] = clip_unit_norm(actions) * cfg.force_gain
         goal = self.landmark_pos[self._slot, self.invader_goal]  # (B, I, 3)
         to_goal = goal - self.invader_pos
-        norm = np.sqrt(np.einsum("bid,bid->bi", to_goal, to_goal))
+        norm = np.sqrt(sq_norm(to_goal))
         push = (1.0 - cfg.push_per_hunter * n_hold) * cfg.force_gain / np.maximum(norm, 1e-12)
         np.multiply(to_goal, push[..., None], out=self._force[:, H:])  # factor not clamped (DESIGN.md)
         # 3. integrate all movers
         integrate(self.pos, self.vel, self._force, mass=cfg.mass, dt=cfg.dt, damping=cfg.damping,
                   max_speed=cfg.max_speed)
         # 4. end tests on the new positions: a loss beats a win in the same step
-        diff = self.invader_pos[:, :, None, :] - self.landmark_pos[:, None, :, :]  # (B, I, L, 3)
-        hit = np.einsum("bild,bild->bil", diff, diff) <= cfg.kill_radius**2
+        hit = pairwise_sq_dist(self.invader_pos, self.landmark_pos) <= cfg.kill_radius**2  # (B, I, L)
         destroyed = hit.any(1)  # (B, L)
         self.landmark_alive &= ~destroyed
         loss = destroyed.any(1)
-        r2 = np.einsum("bid,bid->bi", self.invader_pos, self.invader_pos)
+        r2 = sq_norm(self.invader_pos)
         cleared = (r2 > cfg.clear_distance**2).all(1)
         win = ~loss & (cleared | (self.t >= cfg.max_cycles))
         reward = win.astype(np.float64) - loss
