@@ -99,10 +99,14 @@ class _TokenEncoder(nn.Module):
     ``act(W1 [x, onehot(i)] + b1)`` equals ``act(W1 x + e_i + b1)``; the embedding ``e`` is that weight block.
     """
 
-    def __init__(self, in_dim: int, n_tokens: int, width: int, activation_fn: type[nn.Module]) -> None:
+    def __init__(
+        self, in_dim: int, n_tokens: int, width: int, activation_fn: type[nn.Module], token_ids: bool = True
+    ) -> None:
         super().__init__()
         self.inp = nn.Linear(in_dim, width)
-        self.token_id = nn.Parameter(th.randn(n_tokens, width) * 0.5)
+        # without ids the encoder is permutation-equivariant: exchangeable entities (invaders, cargos) share
+        # what is learnt about them instead of each id learning on its own
+        self.token_id = nn.Parameter(th.randn(n_tokens, width) * 0.5) if token_ids else None
         self.out = nn.Linear(width, width)
         self.act = activation_fn()
 
@@ -115,7 +119,10 @@ class _TokenEncoder(nn.Module):
         Returns:
             (B, S, width) token embeddings.
         """
-        return self.act(self.out(self.act(self.inp(x) + self.token_id)))
+        h = self.inp(x)
+        if self.token_id is not None:
+            h = h + self.token_id
+        return self.act(self.out(self.act(h)))
 
 
 class _EdgeAttention(nn.Module):
@@ -195,6 +202,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
         width: token width ``d`` of every encoder, attention and head.
         n_blocks: number of extraction modules (``h`` in the paper), >= 1.
         activation_fn: activation class used in every MLP.
+        token_ids: learned per-token id embeddings in the three encoders (DESIGN.md); ``False`` makes the
+            encoders permutation-equivariant over agents, clusters and targets.
         ortho_init: orthogonal initialisation as in SB3 (gain sqrt(2) for hidden layers, 0.01 for the
             action scores, 1 for the value output).
         use_sde: must be False (passed by SB3's on-policy algorithms; gSDE does not apply to categorical
@@ -216,6 +225,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         width: int = 64,
         n_blocks: int = 1,
         activation_fn: type[nn.Module] = nn.ReLU,
+        token_ids: bool = True,
         ortho_init: bool = True,
         use_sde: bool = False,
         normalize_images: bool = True,
@@ -233,6 +243,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         )
         self.width = int(width)
         self.n_blocks = int(n_blocks)
+        self.token_ids = bool(token_ids)
         super().__init__(
             observation_space,
             action_space,
@@ -251,9 +262,14 @@ class CGAttentionPolicy(ActorCriticPolicy):
         n, k, t, d, act = self.n_agents, self.n_clusters, self.n_targets, self.width, self.activation_fn
         assert isinstance(self.action_dist, MultiCategoricalDistribution)
         # encoders
-        self.agent_encoder = _TokenEncoder(self.agent_dim + k, n, d, act)
-        self.target_encoder = _TokenEncoder(self.target_dim + k, t, d, act)
-        self.cluster_encoder = _TokenEncoder(n + t, k, d, act)
+        ids = self.token_ids
+        if ids:  # DESIGN.md: ids, one-hot cluster, multi-hot clusters, multi-hot members + one-hot target
+            agent_in, target_in, cluster_in = self.agent_dim + k, self.target_dim + k, n + t
+        else:  # the same information by content, so relabelling agents, clusters or targets changes nothing
+            agent_in, target_in, cluster_in = self.agent_dim + 1, self.target_dim + 2, 1 + self.agent_dim + self.target_dim
+        self.agent_encoder = _TokenEncoder(agent_in, n, d, act, ids)
+        self.target_encoder = _TokenEncoder(target_in, t, d, act, ids)
+        self.cluster_encoder = _TokenEncoder(cluster_in, k, d, act, ids)
         # extraction modules
         self.blocks = nn.ModuleList([_ExtractionBlock(d, act) for _ in range(self.n_blocks)])
         # read-out
@@ -289,7 +305,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
             "features_extractor_kwargs",
         ):
             data.pop(unused, None)
-        data.update(width=self.width, n_blocks=self.n_blocks)
+        data.update(width=self.width, n_blocks=self.n_blocks, token_ids=self.token_ids)
         return data
 
     # ------------------------------------------------------------------ network
@@ -306,9 +322,20 @@ class CGAttentionPolicy(ActorCriticPolicy):
         agent_cluster, cluster_target = x["agent_cluster"], x["cluster_target"]
         members = agent_cluster.transpose(1, 2)  # (B, K, N)
         clusters_of_target = cluster_target.transpose(1, 2)  # (B, T, K)
-        agents = self.agent_encoder(th.cat([x["agents"], agent_cluster], dim=-1))
-        targets = self.target_encoder(th.cat([x["targets"], clusters_of_target], dim=-1))
-        clusters = self.cluster_encoder(th.cat([members, cluster_target], dim=-1))
+        if self.token_ids:
+            agents = self.agent_encoder(th.cat([x["agents"], agent_cluster], dim=-1))
+            targets = self.target_encoder(th.cat([x["targets"], clusters_of_target], dim=-1))
+            clusters = self.cluster_encoder(th.cat([members, cluster_target], dim=-1))
+        else:
+            # content instead of indices: sizes, loads, mean member features, the designated target's features
+            size = members.sum(-1, keepdim=True)  # (B, K, 1)
+            n, k = self.n_agents, self.n_clusters
+            own_size = agent_cluster @ size / n  # (B, N, 1)
+            load = th.cat([clusters_of_target.sum(-1, keepdim=True) / k, clusters_of_target @ size / n], dim=-1)
+            member_mean = members @ x["agents"] / size.clamp(min=1.0)  # (B, K, Fa)
+            agents = self.agent_encoder(th.cat([x["agents"], own_size], dim=-1))
+            targets = self.target_encoder(th.cat([x["targets"], load], dim=-1))
+            clusters = self.cluster_encoder(th.cat([size / n, member_mean, cluster_target @ x["targets"]], dim=-1))
         for block in self.blocks:
             clusters = block(clusters, agents, targets, members, cluster_target)
         return clusters, targets, x["time"], x

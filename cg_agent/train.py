@@ -56,7 +56,7 @@ def make_model(cfg: TrainConfig, env):
         max_grad_norm=p.max_grad_norm,
         target_kl=p.target_kl,
         dual_clip=p.dual_clip,
-        policy_kwargs=dict(width=cfg.policy.width, n_blocks=cfg.policy.n_blocks),
+        policy_kwargs=dict(width=cfg.policy.width, n_blocks=cfg.policy.n_blocks, token_ids=cfg.policy.token_ids),
         seed=cfg.seed,
         device="cpu",
         verbose=0,

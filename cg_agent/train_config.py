@@ -56,6 +56,9 @@ class PolicyConfig:
     """Token width (reference 128)."""
     n_blocks: int = 1
     """Extraction modules h."""
+    token_ids: bool = True
+    """Learned per-token id embeddings in the encoders (DESIGN.md); False makes the encoders permutation-
+    equivariant, so exchangeable entities (invaders, cargos) share what is learnt about them."""
 
 
 @dataclass

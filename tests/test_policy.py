@@ -193,3 +193,21 @@ def test_rejects_bad_spaces_and_arguments():
         CGAttentionPolicy(obs_space, act_space, lr, n_blocks=0)
     with pytest.raises(ValueError, match="use_sde"):
         CGAttentionPolicy(obs_space, act_space, lr, use_sde=True)
+
+
+def test_without_token_ids_the_policy_is_permutation_equivariant_over_targets():
+    """Relabelling the targets permutes the target logits and leaves the value unchanged (and not so with ids)."""
+    obs = random_batch(4, seed=3)
+    perm = th.tensor([2, 0, 4, 1, 3])
+    permuted = dict(obs)
+    permuted["targets"] = obs["targets"][:, perm]
+    permuted["cluster_target"] = obs["cluster_target"][:, :, perm]
+    for ids, equal in ((False, True), (True, False)):
+        policy = make_policy(token_ids=ids)
+        with th.no_grad():
+            a, b = policy.action_logits(obs), policy.action_logits(permuted)
+            va, vb = policy.predict_values(obs), policy.predict_values(permuted)
+        cd_a, cd_b = split_heads(a)[2], split_heads(b)[2]
+        assert th.allclose(cd_a[:, perm], cd_b, atol=1e-5) == equal
+        assert th.allclose(va, vb, atol=1e-5) == equal
+    assert "token_ids" in make_policy(token_ids=False)._get_constructor_parameters()
