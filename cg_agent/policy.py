@@ -266,7 +266,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
         if ids:  # DESIGN.md: ids, one-hot cluster, multi-hot clusters, multi-hot members + one-hot target
             agent_in, target_in, cluster_in = self.agent_dim + k, self.target_dim + k, n + t
         else:  # the same information by content, so relabelling agents, clusters or targets changes nothing
-            agent_in, target_in, cluster_in = self.agent_dim + 1, self.target_dim + 2, 1 + self.agent_dim + self.target_dim
+            fa, ft = self.agent_dim, self.target_dim
+            agent_in, target_in, cluster_in = fa + 1, ft + 2, 1 + fa + ft
         self.agent_encoder = _TokenEncoder(agent_in, n, d, act, ids)
         self.target_encoder = _TokenEncoder(target_in, t, d, act, ids)
         self.cluster_encoder = _TokenEncoder(cluster_in, k, d, act, ids)
