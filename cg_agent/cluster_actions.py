@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cg_envs.core.kinematics import unit
+
 
 @dataclass
 class ClusterContext:
@@ -55,23 +57,9 @@ class ClusterContext:
 ClusterAction = Callable[[ClusterContext], np.ndarray]
 
 
-def _unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:
-    """Zero-safe unit vectors for short last axes (D = 2 or 3): rows with norm <= ``eps`` stay zero.
-
-    The same as ``cg_envs.core.kinematics.unit`` up to rounding, and up to 2-3x faster at these shapes (it
-    is in the per-env-step path of every cluster-action). Shapes ``(..., D)``.
-    """
-    sq = v[..., 0] * v[..., 0]
-    for k in range(1, v.shape[-1]):  # a loop over coordinates
-        sq += v[..., k] * v[..., k]
-    norm = np.sqrt(sq, out=sq)
-    norm[norm <= eps] = np.inf  # 1 / inf = 0: short rows stay zero
-    return v * np.reciprocal(norm, out=norm)[..., None]
-
-
 def lead_pursuit(ctx: ClusterContext) -> np.ndarray:
     """Default primitive: head for the target with a lead on its velocity. Returns ``(B, N, D)``."""
-    return _unit(_unit(ctx.target_pos - ctx.agent_pos) + ctx.lead * ctx.target_heading)
+    return unit(unit(ctx.target_pos - ctx.agent_pos) + ctx.lead * ctx.target_heading)
 
 
 def arrive_together(ctx: ClusterContext) -> np.ndarray:
