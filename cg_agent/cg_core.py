@@ -209,9 +209,9 @@ class CGCore:
         ctx = ClusterContext(
             agent_pos=agent_pos,
             agent_vel=agent_vel,
-            target_pos=np.take(pos.reshape(-1, d), flat, axis=0).reshape(agent_pos.shape),
-            target_vel=np.take(vel.reshape(-1, d), flat, axis=0).reshape(agent_pos.shape),
-            target_heading=np.take(unit(vel).reshape(-1, d), flat, axis=0).reshape(agent_pos.shape),
+            target_pos=np.take(pos.reshape(-1, d), flat, axis=0, mode="clip").reshape(agent_pos.shape),
+            target_vel=np.take(vel.reshape(-1, d), flat, axis=0, mode="clip").reshape(agent_pos.shape),
+            target_heading=np.take(unit(vel).reshape(-1, d), flat, axis=0, mode="clip").reshape(agent_pos.shape),
             cluster_of=cluster_of,
             target_of_agent=target_of_agent,
             n_clusters=self.n_clusters,

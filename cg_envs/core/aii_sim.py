@@ -254,8 +254,8 @@ class AIISim(BatchedSim):
         lm = tab[:, self._tab_lm : self._tab_time].reshape(B, L, 7)
         lm[..., 0:3], lm[..., 6] = self.landmark_pos, self.landmark_alive  # columns 3:6 stay 0 (static)
         tab[:, self._tab_time] = self.t / cfg.max_cycles
-        np.take(tab, self._idx_plus, axis=1, out=self._buf_plus)
-        np.take(tab, self._idx_minus, axis=1, out=self._buf_minus)
+        np.take(tab, self._idx_plus, axis=1, out=self._buf_plus, mode="clip")  # valid indices; not "raise": no buffer
+        np.take(tab, self._idx_minus, axis=1, out=self._buf_minus, mode="clip")
         out = np.empty((B, H, self.obs_dim), dtype=np.float32)
         np.subtract(self._buf_plus, self._buf_minus, out=out.reshape(B, H * self.obs_dim))
         return out

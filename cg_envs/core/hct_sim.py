@@ -386,9 +386,9 @@ class HCTSim(BatchedSim):
         if any_moving:
             carried = attached & self.alive
             cargo_rows = self._rows(self.cargo_pos).reshape(B * C)
-            np.copyto(self._rows(self.worker_pos), np.take(cargo_rows, slot_cargo), where=carried)
+            np.copyto(self._rows(self.worker_pos), np.take(cargo_rows, slot_cargo, axis=0, mode="clip"), where=carried)
             cargo_rows = self._rows(self.cargo_vel).reshape(B * C)
-            np.copyto(self._rows(self.worker_vel), np.take(cargo_rows, slot_cargo), where=carried)
+            np.copyto(self._rows(self.worker_vel), np.take(cargo_rows, slot_cargo, axis=0, mode="clip"), where=carried)
 
         # 3. free workers in reach attach to the nearest open cargo; lowest agent index wins the seats
         seats = self.cargo_weight - self.cargo_count
