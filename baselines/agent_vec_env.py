@@ -44,9 +44,10 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from cg_envs import get_entry
 from cg_envs.core.batched import BatchedSim
+from cg_envs.vec_plumbing import SharedCoreVecEnvMixin
 
 
-class AgentVecEnv(VecEnv):
+class AgentVecEnv(SharedCoreVecEnvMixin, VecEnv):
     """SB3 ``VecEnv`` with one slot per agent of ``n_envs`` batched envs (see the module docstring).
 
     Args:
@@ -148,24 +149,6 @@ class AgentVecEnv(VecEnv):
                 )
         return obs.reshape(B * N, -1), reward, dones, infos
 
-    def close(self) -> None:
-        """Nothing to release (no subprocesses)."""
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        """The attribute of this env, once per requested slot (all slots share one core)."""
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        """Set an attribute on this env (shared by every slot)."""
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        """Call a method of this env once per requested slot."""
-        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type, indices=None) -> list[bool]:
-        """No slot is a wrapped Gymnasium env."""
-        return [False for _ in self._get_indices(indices)]
 
     # ------------------------------------------------------------------------------------------- extras
     def alive_mask(self) -> np.ndarray:

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import shlex
 import sys
 import time
@@ -28,6 +27,9 @@ import numpy as np
 
 from baselines.agent_vec_env import AgentVecEnv
 from cg_envs import get_entry
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from env_throughput import machine  # noqa: E402  (a sibling script, not a package)
 
 
 def _supersuit_recipe(env: str, n_envs: int):
@@ -62,18 +64,6 @@ def time_vec_env(venv, seconds: float, pool_size: int = 8) -> float:
         venv.step(pool[steps % pool_size])
         steps += 1
     return steps * venv.num_envs / (time.perf_counter() - start)
-
-
-def machine() -> str:
-    """One line describing this machine."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
-        cpu = f"{names[0]} x {len(names)}" if names else cpu
-    except OSError:
-        pass
-    return f"{cpu}; {os.cpu_count()} logical CPUs; Python {platform.python_version()}; numpy {np.__version__}"
 
 
 def main() -> None:

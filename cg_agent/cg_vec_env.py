@@ -18,9 +18,10 @@ import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
 from cg_agent.cg_core import CGConfig, CGCore
+from cg_envs.vec_plumbing import SharedCoreVecEnvMixin
 
 
-class CGVecEnv(VecEnv):
+class CGVecEnv(SharedCoreVecEnvMixin, VecEnv):
     """SB3 ``VecEnv`` of ``n_envs`` CG controllers.
 
     Args:
@@ -78,24 +79,6 @@ class CGVecEnv(VecEnv):
                 obs[k][slots] = fresh[k]
         return obs, reward.astype(np.float32), ended.copy(), infos
 
-    def close(self) -> None:
-        """Nothing to release (no subprocesses)."""
-
-    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
-        """The attribute of this env, once per requested slot (all slots share one core)."""
-        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
-        """Set an attribute on this env (shared by every slot)."""
-        setattr(self, attr_name, value)
-
-    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
-        """Call a method of this env once per requested slot."""
-        return [getattr(self, method_name)(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type, indices=None) -> list[bool]:
-        """No slot is a wrapped Gymnasium env."""
-        return [False for _ in self._get_indices(indices)]
 
     # ------------------------------------------------------------------------------------------- extras
     def get_graph(self, b: int = 0) -> dict:
