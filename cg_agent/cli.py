@@ -110,7 +110,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a config value, e.g. --set ppo.n_epochs=8 --set cg.t_deg=10")
     p.add_argument("--seed", type=int, default=None, help="run seed (default: the config's)")
     p.add_argument("--episodes", type=int, default=None, help="budget: completed training episodes")
-    p.add_argument("--minutes", type=float, default=None, help="budget: wall-clock minutes of training")
+    p.add_argument("--minutes", type=float, default=None,
+                   help="budget: wall-clock minutes of rollouts and updates (evaluations not counted)")
     p.add_argument("--run-dir", default=None, help="run directory (default runs/ENV/cg_marl/seedS)")
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

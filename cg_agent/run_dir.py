@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 PROGRESS_COLUMNS = [
-    "update", "episodes", "decisions", "env_steps", "wall_seconds",
+    "update", "episodes", "decisions", "env_steps", "wall_seconds", "elapsed_seconds",
     "time/fps", "time/env_steps_per_s", "rollout/ep_rew_mean", "rollout/ep_len_mean", "rollout/success_rate",
     "rollout/noop_fraction", "train/loss", "train/policy_gradient_loss", "train/value_loss", "train/entropy_loss",
     "train/approx_kl", "train/clip_fraction", "train/dual_clip_fraction", "train/explained_variance",

@@ -243,6 +243,9 @@ def train(
                 model.logger.record(key, row[key])
         model.logger.record("rollout/episodes", state["episodes"])
         model.logger.dump(model.num_timesteps)
+        # wall_seconds counts rollouts and updates (the budget); elapsed_seconds adds evaluations and logging
+        state["elapsed_seconds"] = state.get("elapsed_seconds", 0.0) + time.perf_counter() - start
+        row["elapsed_seconds"] = round(state["elapsed_seconds"], 3)
         progress_log.append(row)
         if state["update"] % cfg.checkpoint_every == 0 or last:
             save_checkpoint(run, "latest", model, snapshot())
@@ -261,6 +264,7 @@ def train(
         "decisions": state["decisions"],
         "env_steps": state["env_steps"],
         "wall_seconds": round(state["wall_seconds"], 1),
+        "elapsed_seconds": round(state.get("elapsed_seconds", state["wall_seconds"]), 1),
         "final_eval_success_rate": state["eval_history"][-1]["eval/success_rate"] if state["eval_history"] else None,
         "best_eval_success_rate": state["best_success"],
         "eval_episodes": cfg.eval_episodes,
