@@ -91,6 +91,17 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cg_agent.compare import compare, markdown_table
+
+    rows = compare([Path(p) for p in args.runs], Path(args.out))
+    print(markdown_table(rows), end="")
+    print(f"wrote {args.out}/comparison.md, curves.png, marl_eval.json")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cg-agent`` (one subparser per subcommand)."""
     parser = argparse.ArgumentParser(prog="cg-agent", description=__doc__.splitlines()[0])
@@ -131,6 +142,11 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--checkpoint", choices=["best", "latest"], default="best")
         p.add_argument("--seed", type=int, default=None, help="episode seed (default: evaluation episode 0)")
         p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("compare", help="table (mean and 95%% CI over seeds), curves and marl-eval JSON of runs")
+    p.add_argument("runs", nargs="+", help="finished run directories (summary.json + eval.csv)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(func=_cmd_compare)
     return parser
 
 

@@ -1,0 +1,72 @@
+"""``cg-agent compare`` on synthetic run directories with known numbers."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cg_agent.compare import CompareError, compare, mean_ci
+from cg_agent.run_dir import EVAL_COLUMNS
+
+
+def fake_run(root: Path, env: str, method: str, seed: int, finals: float, steps: int = 1000) -> Path:
+    run = root / f"{env}_{method}_{seed}"
+    run.mkdir()
+    summary = {"env": env, "method": method, "seed": seed, "episodes": 10 * steps, "env_steps": steps,
+               "wall_seconds": 60.0 * (seed + 1)}
+    (run / "summary.json").write_text(json.dumps(summary))
+    with (run / "eval.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=EVAL_COLUMNS)
+        w.writeheader()
+        w.writerow({"update": 1, "episodes": 5, "env_steps": steps // 2, "wall_seconds": 30.0,
+                    "eval/success_rate": 0.0, "eval/return": -1.0, "eval/ep_length": 50})
+        w.writerow({"update": 2, "episodes": 10, "env_steps": steps, "wall_seconds": 60.0,
+                    "eval/success_rate": finals, "eval/return": 2 * finals - 1, "eval/ep_length": 140})
+    return run
+
+
+def test_table_means_and_cis_equal_hand_computed(tmp_path):
+    runs = [fake_run(tmp_path, "aii", "cg_marl", s, v) for s, v in enumerate([0.9, 0.8, 1.0])]
+    runs.append(fake_run(tmp_path, "aii", "ippo", 0, 0.1))
+    rows = compare(runs, tmp_path / "out")
+    cg = next(r for r in rows if r["method"] == "cg_marl")
+    sd = math.sqrt(((0.9 - 0.9) ** 2 + (0.8 - 0.9) ** 2 + (1.0 - 0.9) ** 2) / 2)  # = 0.1
+    assert cg["success"] == pytest.approx(0.9)
+    assert cg["success_ci"] == pytest.approx(4.303 * sd / math.sqrt(3))
+    assert cg["minutes"] == pytest.approx(2.0)  # 1, 2, 3 minutes
+    ippo = next(r for r in rows if r["method"] == "ippo")
+    assert ippo["seeds"] == 1 and ippo["success_ci"] == 0.0
+    text = (tmp_path / "out" / "comparison.md").read_text()
+    assert "| aii | cg_marl | 3 | 90.0% +- 24.8% |" in text
+    data = json.loads((tmp_path / "out" / "marl_eval.json").read_text())
+    run0 = data["aii"]["aii"]["cg_marl"]["run_0"]
+    assert run0["step_1"] == {"step_count": 1000, "elapsed_time": 60.0, "win_rate": [0.9], "return": [0.8]}
+    assert run0["absolute_metrics"]["win_rate"] == [0.9]
+    assert (tmp_path / "out" / "curves.png").stat().st_size > 1000
+
+
+def test_mean_ci_by_hand():
+    assert mean_ci([1.0]) == (1.0, 0.0)
+    m, h = mean_ci([0.0, 1.0])
+    assert m == 0.5 and h == pytest.approx(12.706 * math.sqrt(0.5) / math.sqrt(2))
+
+
+def test_missing_and_mismatched_runs(tmp_path):
+    with pytest.raises(CompareError, match="not a finished run"):
+        compare([tmp_path / "nothing"], tmp_path / "out")
+    a = fake_run(tmp_path, "aii", "cg_marl", 0, 0.5)
+    dup = tmp_path / "dup"
+    dup.mkdir()
+    for name in ("summary.json", "eval.csv"):
+        (dup / name).write_text((a / name).read_text())
+    with pytest.raises(CompareError, match="duplicate seeds"):
+        compare([a, dup], tmp_path / "out")
+    proc = subprocess.run([sys.executable, "-m", "cg_agent.cli", "compare", str(tmp_path / "nothing"), "--out",
+                           str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "not a finished run" in proc.stderr
