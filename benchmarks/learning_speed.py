@@ -14,11 +14,9 @@ import argparse
 import csv
 from pathlib import Path
 
-CASES = {
-    "small": ["cg.env_kwargs={n_hunters=6, n_invaders=2, n_landmarks=3, reward_mode=\"intercept_bonus\"}",
-              "cg.n_clusters=2", "n_envs=64", "ppo.batch_size=1344"],
-    "full": [],
-}
+from cg_agent.train_config import SMALL_AII_OVERRIDES
+
+CASES = {"small": SMALL_AII_OVERRIDES, "full": []}
 THRESHOLDS = (0.8, 0.9, 0.95)
 
 

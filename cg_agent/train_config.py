@@ -126,6 +126,16 @@ class TrainConfig:
         return cls(ppo=PPOConfig(**ppo), policy=PolicyConfig(**policy), **d)
 
 
+SMALL_AII_OVERRIDES = [
+    'cg.env_kwargs={n_hunters=6, n_invaders=2, n_landmarks=3, reward_mode="intercept_bonus"}',
+    "cg.n_clusters=2",
+    "n_envs=64",
+    "ppo.batch_size=1344",
+]
+"""``--set`` overrides of the small AII config (6 hunters, 2 invaders, 3 landmarks, one cluster per invader)
+used by ``benchmarks/learning_speed.py --case small`` and the slow learning test."""
+
+
 def _reject_unknown(cls: type, d: dict, prefix: str) -> None:
     allowed = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(d) - allowed)
