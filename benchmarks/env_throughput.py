@@ -48,9 +48,14 @@ def time_parallel(env, seconds: float, pool_size: int = 64) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def time_batched(sim, seconds: float, policy=None) -> float:
-    """Batch-steps/s of a batched core (step + observations; auto-reset of finished slots included)."""
+def time_batched(sim, seconds: float, policy=None, reuse: bool = False) -> float:
+    """Batch-steps/s of a batched core (step + observations; auto-reset of finished slots included).
+
+    ``reuse=True`` writes the observations into one preallocated buffer (``observations(out=...)``) instead of
+    a fresh array each step.
+    """
     sim.reset(seed=0)
+    buf = np.empty((sim.n_envs, sim.n_agents, sim.obs_dim), dtype=np.float32) if reuse else None
     rng = np.random.default_rng(0)
     pool = rng.uniform(-1, 1, (8, sim.n_envs, sim.n_agents, sim.act_dim))
     steps, timed, wall = 0, 0.0, time.perf_counter()
@@ -58,7 +63,7 @@ def time_batched(sim, seconds: float, policy=None) -> float:
         actions = policy.act(sim) if policy is not None else pool[steps % len(pool)]
         start = time.perf_counter()
         sim.step(actions)
-        sim.observations()
+        sim.observations(out=buf)
         if sim.done.any():
             sim.reset_slots(sim.done)
         timed += time.perf_counter() - start
@@ -103,11 +108,14 @@ def main() -> None:
     add("AII ParallelEnv (N=15)", 15, aii_rate)
     hct_rate = time_parallel(hct_v0.parallel_env(), args.seconds)
     add("HCT ParallelEnv (N=50), random actions", 50, hct_rate)
-    best = {"aii": 0.0, "hct-random": 0.0, "hct-scripted": 0.0}
+    best = {"aii": 0.0, "aii-reuse": 0.0, "hct-random": 0.0, "hct-scripted": 0.0}
     for B in (1, 64, 256, 1024):
         rate = time_batched(AIISim(n_envs=B), args.seconds)
         add(f"AII batched core B={B}", 15 * B, rate)
         best["aii"] = max(best["aii"], rate * 15 * B)
+        rate = time_batched(AIISim(n_envs=B), args.seconds, reuse=True)
+        add(f"AII batched core B={B}, obs into a reused buffer", 15 * B, rate)
+        best["aii-reuse"] = max(best["aii-reuse"], rate * 15 * B)
     for B in (1, 64, 256, 1024):
         rate = time_batched(HCTSim(n_envs=B), args.seconds)
         add(f"HCT batched core B={B}, random actions", 50 * B, rate)
@@ -117,7 +125,8 @@ def main() -> None:
         best["hct-scripted"] = max(best["hct-scripted"], rate * 50 * B)
 
     summary = [
-        f"best AII batched: {best['aii']:,.0f} agent-steps/s (target >= 2,000,000)",
+        f"best AII batched: {best['aii']:,.0f} agent-steps/s with a fresh observation array per step, "
+        f"{best['aii-reuse']:,.0f} with observations(out=buffer) (target >= 2,000,000)",
         f"best HCT batched: {best['hct-random']:,.0f} (random) / {best['hct-scripted']:,.0f} (scripted) "
         "agent-steps/s (target >= 1,500,000)",
     ]

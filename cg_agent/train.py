@@ -264,7 +264,7 @@ def train(
         "decisions": state["decisions"],
         "env_steps": state["env_steps"],
         "wall_seconds": round(state["wall_seconds"], 1),
-        "elapsed_seconds": round(state.get("elapsed_seconds", state["wall_seconds"]), 1),
+        "elapsed_seconds": round(state["elapsed_seconds"], 1) if "elapsed_seconds" in state else None,
         "final_eval_success_rate": state["eval_history"][-1]["eval/success_rate"] if state["eval_history"] else None,
         "best_eval_success_rate": state["best_success"],
         "eval_episodes": cfg.eval_episodes,

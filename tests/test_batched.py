@@ -68,3 +68,15 @@ def test_step_preconditions(name):
     np.testing.assert_array_equal(sim.state(), before)
     with pytest.raises(ValueError, match="n_envs"):
         entry.load_sim_cls()(entry.load_config_cls()(), n_envs=0)
+
+
+@pytest.mark.parametrize("name", ["aii", "hct"])
+def test_observations_into_a_reused_buffer(name):
+    sim = make(name, 3, seed=4)
+    sim.step(np.random.default_rng(0).uniform(-1, 1, (3, sim.n_agents, sim.act_dim)))
+    buf = np.full((3, sim.n_agents, sim.obs_dim), np.nan, dtype=np.float32)
+    assert sim.observations(out=buf) is buf
+    np.testing.assert_array_equal(buf, sim.observations())
+    for bad in (np.zeros((3, sim.n_agents, sim.obs_dim + 1), np.float32), np.zeros(buf.shape, np.float64)):
+        with pytest.raises(ValueError, match="out must be"):
+            sim.observations(out=bad)

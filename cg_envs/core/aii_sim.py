@@ -237,11 +237,15 @@ class AIISim(BatchedSim):
                 o += 7
         self._idx_plus, self._idx_minus = plus.ravel(), minus.ravel()
 
-    def observations(self) -> np.ndarray:
+    def observations(self, out: np.ndarray | None = None) -> np.ndarray:
         """Egocentric observation of every hunter (layout in ``cg_envs/aii.py``).
 
+        Args:
+            out: optional ``(B, H, obs_dim)`` float32 array to write into (saves the allocation and its page
+                faults, ~15% of the cost at B = 64).
+
         Returns:
-            Shape ``(B, H, obs_dim)`` float32, a new array.
+            Shape ``(B, H, obs_dim)`` float32: ``out``, or a new array.
         """
         cfg = self.config
         B, H, I, L = self.n_envs, cfg.n_hunters, cfg.n_invaders, cfg.n_landmarks  # noqa: E741
@@ -256,7 +260,10 @@ class AIISim(BatchedSim):
         tab[:, self._tab_time] = self.t / cfg.max_cycles
         np.take(tab, self._idx_plus, axis=1, out=self._buf_plus, mode="clip")  # valid indices; not "raise": no buffer
         np.take(tab, self._idx_minus, axis=1, out=self._buf_minus, mode="clip")
-        out = np.empty((B, H, self.obs_dim), dtype=np.float32)
+        if out is None:
+            out = np.empty((B, H, self.obs_dim), dtype=np.float32)
+        elif out.shape != (B, H, self.obs_dim) or out.dtype != np.float32 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be C-contiguous float32 {(B, H, self.obs_dim)}, got {out.dtype} {out.shape}")
         np.subtract(self._buf_plus, self._buf_minus, out=out.reshape(B, H * self.obs_dim))
         return out
 

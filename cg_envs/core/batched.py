@@ -206,8 +206,9 @@ class BatchedSim:
         raise NotImplementedError
 
     # ----------------------------------------------------------------------------------------- views
-    def observations(self) -> np.ndarray:
-        """Per-agent egocentric observations, shape ``(B, N, obs_dim)`` float32, a new array each call."""
+    def observations(self, out: np.ndarray | None = None) -> np.ndarray:
+        """Per-agent egocentric observations, shape ``(B, N, obs_dim)`` float32: a new array each call, or
+        written into ``out`` when given (a reused buffer: copy what you keep)."""
         raise NotImplementedError
 
     def state(self) -> np.ndarray:

@@ -487,17 +487,23 @@ class HCTSim(BatchedSim):
         return np.stack([self.cargo_weight / n, (self.cargo_weight - self.cargo_count) / n, self.moving,
                          self.cargo_delivered], axis=-1)
 
-    def observations(self) -> np.ndarray:
+    def observations(self, out: np.ndarray | None = None) -> np.ndarray:
         """Egocentric observation of every worker (layout in the module docstring).
 
+        Args:
+            out: optional ``(B, N, obs_dim)`` float32 array to write into (saves the allocation).
+
         Returns:
-            Shape ``(B, N, obs_dim)`` float32, a new array.
+            Shape ``(B, N, obs_dim)`` float32: ``out``, or a new array.
         """
         cfg = self.config
         B, N, C, d = self.n_envs, cfg.n_workers, cfg.n_cargos, cfg.dim
         off = self.obs_offsets
         o_c, o_d, o_w = off["cargos"], off["destinations"], off["others"]
-        out = np.empty((B, N, self.obs_dim), dtype=np.float32)
+        if out is None:
+            out = np.empty((B, N, self.obs_dim), dtype=np.float32)
+        elif out.shape != (B, N, self.obs_dim) or out.dtype != np.float32:
+            raise ValueError(f"out must be float32 of shape {(B, N, self.obs_dim)}, got {out.dtype} {out.shape}")
 
         # front block: own features, cargos and destinations relative to the worker
         slot = self._slot_table
