@@ -257,6 +257,7 @@ class CGCore:
             active = (need > j) & ~ended
             if not active.any():
                 break
+            # the active set only shrinks within an interval, so once a subset is in use it stays in use
             if active.all():
                 target_sim, slots = self.sim, None
             else:
@@ -266,9 +267,6 @@ class CGCore:
                         self.sim.write_back(sub, sub_slots)
                     sub, sub_slots = self.sim.subset(slots), slots
                 target_sim = sub
-            if target_sim is self.sim and sub is not None:
-                self.sim.write_back(sub, sub_slots)
-                sub, sub_slots = None, None
             result = target_sim.step(self.agent_actions(target_sim, slots))
             self.env_steps += target_sim.n_envs
             if self.env_step_hook is not None and slots is None:

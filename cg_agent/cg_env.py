@@ -14,6 +14,7 @@ import gymnasium
 import numpy as np
 
 from cg_agent.cg_core import CGConfig, CGCore
+from cg_envs import get_entry
 
 
 class CGEnv(gymnasium.Env):
@@ -67,10 +68,4 @@ class CGEnv(gymnasium.Env):
         """The benchmark frame of the current state (``rgb_array``), else ``None``."""
         if self.render_mode != "rgb_array":
             return None
-        if self.config.env == "aii":
-            from cg_envs.render.aii_render import render_aii
-
-            return render_aii(self.core.sim, 0)
-        from cg_envs.render.hct_render import render_hct
-
-        return render_hct(self.core.sim, 0)
+        return get_entry(self.config.env).load_renderer()(self.core.sim, 0)

@@ -35,10 +35,6 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from cg_agent.train import train
     from cg_agent.train_config import load_config
 
-    if args.episodes is not None and args.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.minutes is not None and args.minutes <= 0:
-        raise ValueError(f"--minutes must be > 0, got {args.minutes}")
     if args.env is None and not args.resume:
         raise ValueError("--env is required for a new run (aii or hct)")
     if args.resume and args.run_dir is None and args.env is None:

@@ -1,7 +1,7 @@
 """Deterministic evaluation of a CG controller on the fixed evaluation seeds shared by every method.
 
 Episode ``k`` runs in slot ``k`` of one ``CGCore`` reset with seed ``EVAL_SEED_BASE`` (so it is the episode of
-seed ``EVAL_SEED_BASE + k``); the batch steps until every slot has finished once.
+seed ``EVAL_SEED_BASE + k``); ``cg_envs.rollout.first_episodes`` steps the batch until every slot has finished once.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from collections.abc import Callable
 import numpy as np
 
 from cg_agent.cg_core import CGConfig, CGCore
-from cg_envs.rollout import EVAL_SEED_BASE, RolloutSummary
+from cg_envs.rollout import EVAL_SEED_BASE, RolloutSummary, first_episodes
 
 Controller = Callable[[dict[str, np.ndarray], CGCore], np.ndarray]
 
@@ -37,21 +37,9 @@ def evaluate_controller(
     if graph_init is not None:
         core.graph.set_init(*graph_init)
     core.reset(seed=seed)
-    returns = np.zeros(episodes)
-    lengths = np.zeros(episodes, dtype=np.int64)
-    success = np.zeros(episodes, dtype=bool)
-    finished = np.zeros(episodes, dtype=bool)
-    while not finished.all():
-        reward, ended, solved = core.step(np.asarray(act(core.observe(), core)))
-        live = ~finished
-        returns += np.where(live, reward, 0.0)
-        newly = ended & live
-        lengths[newly] = core.sim.t[newly]
-        success |= newly & solved
-        finished |= ended
-        if ended.any():  # keep the batch whole; episodes after a slot's first are ignored
-            core.reset_slots(np.flatnonzero(ended))
-    return RolloutSummary(success=success, returns=returns, lengths=lengths)
+    return first_episodes(
+        lambda: core.step(np.asarray(act(core.observe(), core))), lambda: core.sim.t, core.reset_slots, episodes
+    )
 
 
 def model_controller(model, deterministic: bool = True) -> Controller:

@@ -10,6 +10,7 @@ import numpy as np
 
 from cg_agent.cg_core import CGCore
 from cg_agent.graph_render import dashboard_png, graph_panel
+from cg_envs import get_entry
 from cg_envs.rollout import EVAL_SEED_BASE
 
 
@@ -24,10 +25,7 @@ def replay(cfg, model, graph_init, seed: int = EVAL_SEED_BASE, frames: bool = Tr
     core.graph.set_init(*graph_init)
     core.reset(seed=seed)
     names = core.targets.names
-    if cfg.env == "aii":
-        from cg_envs.render.aii_render import render_aii as scene
-    else:
-        from cg_envs.render.hct_render import render_hct as scene
+    scene = get_entry(cfg.env).load_renderer()
     out = {"frames": [], "cluster_of": [], "target_of": [], "decisions": [], "target_names": names}
 
     def record(c: CGCore) -> None:

@@ -137,9 +137,9 @@ def train(
         if cfg is None:
             raise ValueError("a config is needed for a new run")
         check_fresh(run)
-        run.mkdir(parents=True, exist_ok=True)
     if cfg.episodes is None and cfg.minutes is None:
         raise ValueError("give a budget: --episodes N or --minutes M")
+    run.mkdir(parents=True, exist_ok=True)
     write_json_atomic(run / "config.json", cfg.to_dict())
     torch.set_num_threads(cfg.torch_threads)
     cg = cfg.cg_config()

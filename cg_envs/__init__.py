@@ -26,6 +26,8 @@ class EnvEntry:
     """``"module:Class"`` of the batched core."""
     config: str
     """``"module:Class"`` of the core's config dataclass."""
+    renderer: str
+    """``"module:function"`` drawing slot ``b`` of a core: ``f(sim, b) -> (H, W, 3) uint8``."""
 
     def load_module(self) -> ModuleType:
         """Import the versioned env module."""
@@ -33,18 +35,27 @@ class EnvEntry:
 
     def load_sim_cls(self) -> type:
         """Import the batched core class."""
-        mod, cls = self.sim.split(":")
-        return getattr(importlib.import_module(mod), cls)
+        return _load(self.sim)
 
     def load_config_cls(self) -> type:
         """Import the config dataclass."""
-        mod, cls = self.config.split(":")
-        return getattr(importlib.import_module(mod), cls)
+        return _load(self.config)
+
+    def load_renderer(self):
+        """Import the scene renderer ``f(sim, b) -> frame``."""
+        return _load(self.renderer)
+
+
+def _load(spec: str):
+    mod, name = spec.split(":")
+    return getattr(importlib.import_module(mod), name)
 
 
 REGISTRY: dict[str, EnvEntry] = {
-    "aii": EnvEntry("cg_envs.aii_v0", "cg_envs.core.aii_sim:AIISim", "cg_envs.core.aii_sim:AIIConfig"),
-    "hct": EnvEntry("cg_envs.hct_v0", "cg_envs.core.hct_sim:HCTSim", "cg_envs.core.hct_sim:HCTConfig"),
+    "aii": EnvEntry("cg_envs.aii_v0", "cg_envs.core.aii_sim:AIISim", "cg_envs.core.aii_sim:AIIConfig",
+                    "cg_envs.render.aii_render:render_aii"),
+    "hct": EnvEntry("cg_envs.hct_v0", "cg_envs.core.hct_sim:HCTSim", "cg_envs.core.hct_sim:HCTConfig",
+                    "cg_envs.render.hct_render:render_hct"),
 }
 
 

@@ -43,6 +43,35 @@ class RolloutSummary:
         }
 
 
+def first_episodes(step, env_time, reset_slots, episodes: int) -> RolloutSummary:
+    """Step a batch until every slot has finished one episode; later episodes are stepped but ignored.
+
+    Args:
+        step: ``step() -> (reward, ended, success)``, each ``(B,)``: one step of the whole batch.
+        env_time: ``env_time() -> (B,)`` env steps of each slot's current episode.
+        reset_slots: ``reset_slots(indices)`` starts new episodes in finished slots (the batch stays whole).
+        episodes: ``B``.
+
+    Returns:
+        The outcome of each slot's first episode.
+    """
+    returns = np.zeros(episodes)
+    lengths = np.zeros(episodes, dtype=np.int64)
+    success = np.zeros(episodes, dtype=bool)
+    finished = np.zeros(episodes, dtype=bool)
+    while not finished.all():
+        reward, ended, solved = step()
+        live = ~finished
+        returns += np.where(live, reward, 0.0)
+        newly = ended & live
+        lengths[newly] = env_time()[newly]
+        success |= newly & solved
+        finished |= ended
+        if ended.any():
+            reset_slots(np.flatnonzero(ended))
+    return RolloutSummary(success=success, returns=returns, lengths=lengths)
+
+
 def evaluate_raw(env: str, policy, episodes: int, seed: int = 0, **env_kwargs) -> RolloutSummary:
     """Run ``episodes`` seeded episodes of ``policy`` on the batched core of ``env``.
 
@@ -61,20 +90,12 @@ def evaluate_raw(env: str, policy, episodes: int, seed: int = 0, **env_kwargs) -
     entry = get_entry(env)
     sim = entry.load_sim_cls()(entry.load_config_cls().from_kwargs(**env_kwargs), n_envs=episodes)
     sim.reset(seed=seed)
-    returns = np.zeros(episodes)
-    lengths = np.zeros(episodes, dtype=np.int64)
-    success = np.zeros(episodes, dtype=bool)
-    finished = np.zeros(episodes, dtype=bool)
-    while not finished.all():
+
+    def step():
         result = sim.step(policy.act(sim))
-        live = ~finished
-        returns += np.where(live, result.reward, 0.0)
-        lengths += live
-        success |= live & result.success
-        finished |= result.terminated
-        if sim.done.any():  # keep finished slots stepping (their results are ignored) so the batch stays whole
-            sim.reset_slots(sim.done)
-    return RolloutSummary(success=success, returns=returns, lengths=lengths)
+        return result.reward, result.terminated, result.success
+
+    return first_episodes(step, lambda: sim.t, sim.reset_slots, episodes)
 
 
 def record_gif(env: str, policy, path: str, seed: int = 0, fps: int = 10, **env_kwargs) -> int:
