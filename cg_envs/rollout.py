@@ -42,6 +42,14 @@ class RolloutSummary:
             "mean_length": float(self.lengths.mean()),
         }
 
+    def metrics(self) -> dict[str, float]:
+        """The evaluation metrics every training run logs (``eval.csv``, ``progress.csv``, TensorBoard)."""
+        return {
+            "eval/success_rate": float(self.success.mean()),
+            "eval/return": float(self.returns.mean()),
+            "eval/ep_length": float(self.lengths.mean()),
+        }
+
 
 def first_episodes(step, env_time, reset_slots, episodes: int) -> RolloutSummary:
     """Step a batch until every slot has finished one episode; later episodes are stepped but ignored.
