@@ -14,7 +14,8 @@ agent as a batch row, so SB3's stock algorithms train it unchanged. There are ``
 | ``state()`` | ``(n_envs, state_dim)`` float32, row ``b`` for the slots ``b * N .. b * N + N - 1`` |
 
 Auto-reset (SB3 conventions): when env ``b`` ends, each of its N slots gets ``terminal_observation`` (that
-agent's final observation), ``is_success`` and ``TimeLimit.truncated=False`` in its info, and the returned
+agent's final observation), ``terminal_state`` (the env's final ``state()`` row), ``is_success`` and
+``TimeLimit.truncated=False`` in its info, and the returned
 observation is already the first of the env's next episode (drawn from the env's own generator).
 
 Destroyed agents ("black death", as SuperSuit's ``black_death_v3``; only HCT destroys agents: the
@@ -65,6 +66,7 @@ class AgentVecEnv(SharedCoreVecEnvMixin, VecEnv):
         n_envs: ``B``.
         n_agents: ``N``, agents per env.
         state_space: ``Box(-inf, inf, (state_dim,), float32)``, one row of ``state()``.
+        env_steps: env steps taken so far (``n_envs`` per ``step``; one env step moves all N agents).
     """
 
     def __init__(self, env: str = "aii", n_envs: int = 8, **env_kwargs: Any) -> None:
@@ -76,6 +78,7 @@ class AgentVecEnv(SharedCoreVecEnvMixin, VecEnv):
         self.n_agents = self.sim.n_agents
         self.render_mode = None
         self._actions: np.ndarray | None = None
+        self.env_steps = 0
         obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.sim.obs_dim,), np.float32)
         act_space = gymnasium.spaces.Box(-1.0, 1.0, (self.sim.act_dim,), np.float32)
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.sim.state_dim,), np.float32)
@@ -130,6 +133,7 @@ class AgentVecEnv(SharedCoreVecEnvMixin, VecEnv):
             actions[~alive] = 0  # destroyed agents' actions are ignored, whatever they hold
 
         result = self.sim.step(actions)
+        self.env_steps += B
         reward = np.where(alive, result.reward[:, None], 0.0).astype(np.float32).reshape(B * N)
         ended = result.terminated
         dones = np.repeat(ended, N)
@@ -138,6 +142,7 @@ class AgentVecEnv(SharedCoreVecEnvMixin, VecEnv):
         envs = np.flatnonzero(ended)
         if envs.size:
             terminal = obs[envs]  # fancy indexing copies: safe from the overwrite below
+            terminal_state = self.sim.state()[envs]
             self.sim.reset_slots(envs)
             obs[envs] = self.sim.subset(envs).observations()  # only the new episodes' first observations
         infos: list[dict[str, Any]] = [{"alive": a} for a in self.sim.alive.reshape(B * N).tolist()]
@@ -145,7 +150,8 @@ class AgentVecEnv(SharedCoreVecEnvMixin, VecEnv):
             success = bool(result.success[b])
             for i in range(N):
                 infos[b * N + i].update(
-                    terminal_observation=terminal[k, i], is_success=success, **{"TimeLimit.truncated": False}
+                    terminal_observation=terminal[k, i], terminal_state=terminal_state[k], is_success=success,
+                    **{"TimeLimit.truncated": False},
                 )
         return obs.reshape(B * N, -1), reward, dones, infos
 

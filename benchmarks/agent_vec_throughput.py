@@ -7,12 +7,15 @@ SB3 and are stepped with uniform random actions, drawn before timing and cycled;
 every step, auto-resets included. An agent-step is one step of one slot.
 
 * AgentVecEnv: ``baselines.agent_vec_env.AgentVecEnv(env, n_envs)`` (one batched core).
-* SuperSuit: ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(black_death_v3(parallel_env())), n,
-  num_cpus=1, base_class="stable_baselines3")``, the usual recipe for parameter-shared PPO on PettingZoo.
-  SuperSuit 3.11.0's ``black_death_v3`` computes "episode over" as ``(terminations & truncations).all()``,
-  which never holds for envs that terminate without truncating (ours), so the vector env steps past the end
-  and our env raises; upstream fixed it to ``|`` after 3.11.0 (Farama-Foundation/SuperSuit#265). We time the
-  recipe with ``_BlackDeathEnds``, which only adds the missing episode end; the per-step work is SuperSuit's.
+* SuperSuit: ``baselines.supersuit_recipe.supersuit_vec_env(env, n)``, i.e.
+  ``concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(black_death_v3(parallel_env())), n, num_cpus=0,
+  base_class="stable_baselines3")``, the usual recipe for parameter-shared PPO on PettingZoo (``num_cpus`` 0
+  and 1 both give SuperSuit's one-process ``ConcatVecEnv``). SuperSuit 3.11.0's ``black_death_v3`` computes
+  "episode over" as ``(terminations & truncations).all()``, which never holds for envs that terminate without
+  truncating (ours), so the vector env steps past the end and our env raises; upstream fixed it to ``|``
+  after 3.11.0 (Farama-Foundation/SuperSuit#265). The recipe's black-death wrapper only adds the missing
+  episode end, and its seeding wrapper only passes ``seed()`` on to the next reset; the per-step work is
+  SuperSuit's.
 """
 
 from __future__ import annotations
@@ -26,31 +29,10 @@ import time
 import numpy as np
 
 from baselines.agent_vec_env import AgentVecEnv
-from cg_envs import get_entry
+from baselines.supersuit_recipe import supersuit_vec_env
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from env_throughput import machine  # noqa: E402  (a sibling script, not a package)
-
-
-def _supersuit_recipe(env: str, n_envs: int):
-    """The SuperSuit vector env of ``n_envs`` copies of the env's ParallelEnv (SB3 base class)."""
-    import supersuit
-    from supersuit.multiagent_wrappers.black_death import black_death_par
-
-    class _BlackDeathEnds(black_death_par):
-        """``black_death_v3`` that also reports the episode end (Farama-Foundation/SuperSuit#265)."""
-
-        def step(self, actions):
-            obs, rewards, terms, truncs, infos = super().step(actions)
-            if not self.env.agents:  # the wrapped env ended its episode
-                terms = dict.fromkeys(terms, True)
-                truncs = dict.fromkeys(truncs, False)
-                self.agents.clear()
-            return obs, rewards, terms, truncs, infos
-
-    par = _BlackDeathEnds(get_entry(env).load_module().parallel_env())
-    vec = supersuit.pettingzoo_env_to_vec_env_v1(par)
-    return supersuit.concat_vec_envs_v1(vec, n_envs, num_cpus=1, base_class="stable_baselines3")
 
 
 def time_vec_env(venv, seconds: float, pool_size: int = 8) -> float:
@@ -82,7 +64,7 @@ def main() -> None:
         for n in args.sizes:
             ours_env = AgentVecEnv(env, n_envs=n)
             ours = time_vec_env(ours_env, args.seconds)
-            theirs_env = _supersuit_recipe(env, n)
+            theirs_env = supersuit_vec_env(env, n)
             theirs = time_vec_env(theirs_env, args.seconds)
             theirs_env.close()
             rows.append((env, n, ours_env.num_envs, ours, theirs))

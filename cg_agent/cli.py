@@ -52,6 +52,25 @@ def _cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_baseline(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from baselines.config import load_baseline_config
+    from baselines.train import train_baseline
+
+    run = Path(args.run_dir or _default_run(args.env, args.name, args.seed if args.seed is not None else 0))
+    if args.resume:
+        summary = train_baseline(None, run, resume=True, episodes=args.episodes, minutes=args.minutes,
+                                 progress=not args.no_progress, env=args.env, method=args.name)
+    else:
+        cfg = load_baseline_config(args.name, args.env, args.config, args.set, seed=args.seed,
+                                   episodes=args.episodes, minutes=args.minutes)
+        summary = train_baseline(cfg, run, progress=not args.no_progress)
+    print(json.dumps(summary))
+    print(f"results in {run}/")
+    return 0
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -123,6 +142,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_train)
+
+    from baselines.config import METHODS
+
+    p = sub.add_parser("baseline", help="train a raw-action PPO baseline, or evaluate a floor/ceiling, as a run",
+                       description="Learning baselines (ippo, ippo_independent, mappo) train with the budgets, "
+                       "run directory, metrics, evaluation seeds, progress bar and resume of `cg-agent train`; "
+                       "floors and ceilings (random, random_cg, scripted, scripted_cg) are evaluated once on the "
+                       "evaluation seeds and written as a run directory for `cg-agent compare`.")
+    p.add_argument("name", choices=list(METHODS), help="baseline")
+    p.add_argument("--env", choices=["aii", "hct"], required=True, help="benchmark")
+    p.add_argument("--config", default=None,
+                   help="TOML config file (default: the embedded baselines/configs/ENV.toml)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set ppo.n_epochs=8 --set net.hidden=[128,128]")
+    p.add_argument("--seed", type=int, default=None, help="run seed (default: the config's)")
+    p.add_argument("--episodes", type=int, default=None, help="budget: completed training episodes")
+    p.add_argument("--minutes", type=float, default=None,
+                   help="budget: wall-clock minutes of rollouts and updates (evaluations not counted)")
+    p.add_argument("--run-dir", default=None, help="run directory (default runs/ENV/NAME/seedS)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_baseline)
 
     p = sub.add_parser("evaluate", help="evaluate a trained run on the fixed evaluation seeds")
     p.add_argument("run", help="run directory")

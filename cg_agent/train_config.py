@@ -117,11 +117,11 @@ class TrainConfig:
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
         """Build from a plain dict, rejecting unknown keys at every level."""
         d = dict(d)
-        _reject_unknown(cls, d, "")
+        reject_unknown(cls, d, "")
         ppo = d.pop("ppo", {})
         policy = d.pop("policy", {})
-        _reject_unknown(PPOConfig, ppo, "ppo.")
-        _reject_unknown(PolicyConfig, policy, "policy.")
+        reject_unknown(PPOConfig, ppo, "ppo.")
+        reject_unknown(PolicyConfig, policy, "policy.")
         ppo = {k: (None if isinstance(v, str) and v.lower() == "none" else v) for k, v in ppo.items()}
         return cls(ppo=PPOConfig(**ppo), policy=PolicyConfig(**policy), **d)
 
@@ -136,7 +136,8 @@ SMALL_AII_OVERRIDES = [
 used by ``benchmarks/learning_speed.py --case small`` and the slow learning test."""
 
 
-def _reject_unknown(cls: type, d: dict, prefix: str) -> None:
+def reject_unknown(cls: type, d: dict, prefix: str) -> None:
+    """Raise ``ValueError`` naming the keys of ``d`` that are not fields of the dataclass ``cls``."""
     allowed = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(d) - allowed)
     if unknown:
@@ -178,11 +179,23 @@ def load_config(
         FileNotFoundError: the config file does not exist.
     """
     file = Path(path) if path is not None else default_config_path(env)
+    return TrainConfig.from_dict(resolve_config_data(file, overrides, env=env, **top))
+
+
+def resolve_config_data(file: Path, overrides: list[str] | None, **top: Any) -> dict[str, Any]:
+    """A TOML config file as a dict, with ``--set`` overrides applied, then ``top`` fields (None ignored).
+
+    Raises:
+        ValueError: invalid TOML, or an override that descends into a non-section.
+        FileNotFoundError: the file does not exist.
+    """
     try:
         data = tomllib.loads(file.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"config file {file} is not valid TOML: {exc}") from None
-    data["env"] = env
+    for key in ("env", "method"):  # what the command line names wins over the file
+        if top.get(key) is not None:
+            data[key] = top.pop(key)
     for text in overrides or []:
         keys, value = parse_override(text)
         node = data
@@ -192,4 +205,4 @@ def load_config(
                 raise ValueError(f"--set {text!r}: {k!r} is not a section")
         node[keys[-1]] = value
     data.update({k: v for k, v in top.items() if v is not None})
-    return TrainConfig.from_dict(data)
+    return data
