@@ -55,9 +55,11 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _cmd_baseline(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from baselines.config import load_baseline_config
+    from baselines.config import LEARNING_METHODS, load_baseline_config
     from baselines.train import train_baseline
 
+    if args.resume and args.name not in LEARNING_METHODS:
+        raise ValueError(f"{args.name} does not learn: nothing to resume (learning: {list(LEARNING_METHODS)})")
     run = Path(args.run_dir or _default_run(args.env, args.name, args.seed if args.seed is not None else 0))
     if args.resume:
         summary = train_baseline(None, run, resume=True, episodes=args.episodes, minutes=args.minutes,
