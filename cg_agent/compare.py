@@ -4,7 +4,9 @@ Runs are grouped by ``(env, method)`` from their ``summary.json``; every group r
 success rate, return, env steps, episodes and wall-clock as the mean and a 95% confidence interval over its
 seeds (Student's t, ``mean +- t(0.975, n - 1) * sd / sqrt(n)``; a single seed has no interval). Curves
 interpolate each seed's ``eval.csv`` onto a common grid (env steps, wall-clock minutes) and draw the mean
-with the same interval as a band. The JSON follows marl-eval's layout:
+with the same interval as a band; runs that do not learn (floors and ceilings: no update, one evaluation) are
+drawn as dashed levels. All runs of one env must share the evaluation protocol (the same number of fixed
+evaluation episodes), or ``compare`` refuses them. The JSON follows marl-eval's layout:
 ``{env: {task: {algorithm: {"run_<seed>": {"step_<k>": {"step_count", "elapsed_time", "win_rate", "return"},
 "absolute_metrics": {"win_rate": [...], "return": [...]}}}}}}`` with the task named after the env.
 """
@@ -82,6 +84,12 @@ def group_runs(paths: list[Path]) -> dict[tuple[str, str], list[Run]]:
         seeds = [r.summary["seed"] for r in runs]
         if len(set(seeds)) != len(seeds):
             raise CompareError(f"{key[1]} on {key[0]} has duplicate seeds {sorted(seeds)}")
+    for env in {env for env, _ in groups}:  # one evaluation protocol per env, or the rows are not comparable
+        sizes = {(r.summary.get("eval_episodes"), str(r.path)) for (e, _), runs in groups.items() if e == env
+                 for r in runs}
+        if len({n for n, _ in sizes}) > 1:
+            listing = ", ".join(f"{path}: {n}" for n, path in sorted(sizes, key=str))
+            raise CompareError(f"runs on {env} were evaluated on different numbers of episodes ({listing})")
     return groups
 
 
@@ -150,8 +158,14 @@ def curves_png(groups: dict[tuple[str, str], list[Run]], path: Path, n_grid: int
         for col, (xkey, scale, label) in enumerate((("env_steps", 1.0, "env steps"),
                                                    ("wall_seconds", 1 / 60, "wall-clock minutes"))):
             ax = axes[row, col]
+            learning = [r for (e, _), runs in groups.items() if e == env for r in runs if not _is_fixed(r)]
+            x_end = max((float(r.evals[-1][xkey]) * scale for r in learning), default=1.0)
             for (e, method), runs in sorted(groups.items()):
                 if e != env:
+                    continue
+                if all(_is_fixed(r) for r in runs):  # a floor or ceiling: one evaluation, drawn as a level
+                    mean, _ = mean_ci([float(r.evals[-1]["eval/success_rate"]) for r in runs])
+                    ax.plot([0.0, x_end], [mean, mean], ls="--", lw=1, label=f"{method} (no training)")
                     continue
                 xs = [np.array([float(v[xkey]) * scale for v in r.evals]) for r in runs]
                 ys = [np.array([float(v["eval/success_rate"]) for v in r.evals]) for r in runs]
@@ -170,6 +184,11 @@ def curves_png(groups: dict[tuple[str, str], list[Run]], path: Path, n_grid: int
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _is_fixed(run: Run) -> bool:
+    """A run that does not learn (a floor or ceiling): no updates, one evaluation at 0 env steps."""
+    return int(run.summary.get("updates", 1) or 0) == 0 and len(run.evals) == 1
 
 
 def compare(paths: list[Path], out: Path) -> list[dict]:

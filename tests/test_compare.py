@@ -70,3 +70,29 @@ def test_missing_and_mismatched_runs(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "cg_agent.cli", "compare", str(tmp_path / "nothing"), "--out",
                            str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "not a finished run" in proc.stderr
+
+
+def test_floors_join_the_table_and_mismatched_protocols_are_refused(tmp_path):
+    runs = [fake_run(tmp_path, "aii", "cg_marl", s, 0.5) for s in (0, 1)]
+    floor = tmp_path / "floor"
+    floor.mkdir()
+    (floor / "summary.json").write_text(json.dumps({"env": "aii", "method": "scripted", "seed": 0, "updates": 0,
+                                                    "episodes": 0, "env_steps": 0, "wall_seconds": 0.0}))
+    with (floor / "eval.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=EVAL_COLUMNS)
+        w.writeheader()
+        w.writerow({"update": 0, "episodes": 0, "env_steps": 0, "wall_seconds": 0.0, "eval/success_rate": 1.0,
+                    "eval/return": 1.0, "eval/ep_length": 120})
+    rows = compare([*runs, floor], tmp_path / "out")
+    by_method = {r["method"]: r for r in rows}
+    assert by_method["scripted"]["success"] == 1.0 and by_method["scripted"]["env_steps"] == 0
+    assert by_method["cg_marl"]["success"] == 0.5
+    assert (tmp_path / "out" / "curves.png").stat().st_size > 0
+    other = fake_run(tmp_path, "aii", "ippo", 0, 0.0)
+    summary = json.loads((other / "summary.json").read_text())
+    (other / "summary.json").write_text(json.dumps({**summary, "eval_episodes": 50}))
+    for r in runs:
+        (r / "summary.json").write_text(json.dumps({**json.loads((r / "summary.json").read_text()),
+                                                    "eval_episodes": 200}))
+    with pytest.raises(CompareError, match="different numbers of episodes"):
+        compare([*runs, other], tmp_path / "out2")
