@@ -83,7 +83,7 @@ def main() -> None:
             *(["", args.note] if args.note else []),
             "",
             "SuperSuit = `concat_vec_envs_v1(pettingzoo_env_to_vec_env_v1(black_death_v3(parallel_env())), n, "
-            'num_cpus=1, base_class="stable_baselines3")`, with the episode-end fix of SuperSuit#265 '
+            'num_cpus=0, base_class="stable_baselines3")`, with the episode-end fix of SuperSuit#265 '
             "(see the script's docstring).",
             "",
             "| env | n_envs | slots | AgentVecEnv | SuperSuit | speed-up |",
