@@ -165,7 +165,7 @@ def curves_png(groups: dict[tuple[str, str], list[Run]], path: Path, n_grid: int
                     continue
                 if all(_is_fixed(r) for r in runs):  # a floor or ceiling: one evaluation, drawn as a level
                     mean, _ = mean_ci([float(r.evals[-1]["eval/success_rate"]) for r in runs])
-                    ax.plot([0.0, x_end], [mean, mean], ls="--", lw=1, label=f"{method} (no training)")
+                    ax.plot([0.0, x_end], [mean, mean], ls="--", lw=1, label=f"{method} (no training: {mean:.0%})")
                     continue
                 xs = [np.array([float(v[xkey]) * scale for v in r.evals]) for r in runs]
                 ys = [np.array([float(v["eval/success_rate"]) for v in r.evals]) for r in runs]
