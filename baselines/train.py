@@ -26,7 +26,7 @@ import numpy as np
 from baselines.config import BaselineConfig
 from cg_agent.loop import Job, fresh_state, open_run, run_loop, run_summary
 from cg_agent.run_dir import EVAL_COLUMNS, CSVLog, RunDirError, check_fresh, read_config, write_json_atomic
-from cg_envs.rollout import EVAL_SEED_BASE, RolloutSummary, first_episodes
+from cg_envs.rollout import EVAL_SEED_BASE, RolloutSummary
 
 
 def policy_kwargs(cfg: BaselineConfig) -> dict:
@@ -49,6 +49,29 @@ def make_baseline_model(cfg: BaselineConfig, env):
     )
 
 
+class ModelPolicy:
+    """A trained raw-action model as a batched-core policy: ``act(sim) -> (B, N, act_dim)`` (deterministic).
+
+    Destroyed agents get zero actions (the core ignores them either way, as ``AgentVecEnv`` does).
+
+    Args:
+        model: an SB3 model whose policy takes ``AgentDictObs`` dicts.
+        with_state: the policy needs the ``state`` key (MAPPO).
+    """
+
+    def __init__(self, model, with_state: bool) -> None:
+        self.model, self.with_state = model, bool(with_state)
+
+    def act(self, sim) -> np.ndarray:
+        from baselines.agent_obs import agent_obs_dict
+
+        obs = agent_obs_dict(sim.observations(), sim.state() if self.with_state else None, sim.n_agents)
+        actions, _ = self.model.predict(obs, deterministic=True)
+        actions = np.asarray(actions, dtype=np.float32).reshape(sim.n_envs, sim.n_agents, sim.act_dim)
+        actions[~sim.alive] = 0.0
+        return actions
+
+
 def evaluate_agents(model, env: str, episodes: int, with_state: bool, seed: int = EVAL_SEED_BASE,
                     **env_kwargs) -> RolloutSummary:
     """Deterministic evaluation of a raw-action model: episode ``k`` in slot ``k`` of one core, seed ``seed + k``.
@@ -61,25 +84,24 @@ def evaluate_agents(model, env: str, episodes: int, with_state: bool, seed: int 
         seed: episode ``k`` uses ``seed + k``.
         **env_kwargs: config fields of the env.
     """
-    from baselines.agent_obs import agent_obs_dict
-    from cg_envs import get_entry
+    from cg_envs.rollout import evaluate_raw
 
-    if episodes < 1:
-        raise ValueError(f"episodes must be >= 1, got {episodes}")
-    entry = get_entry(env)
-    sim = entry.load_sim_cls()(entry.load_config_cls().from_kwargs(**env_kwargs), n_envs=episodes)
-    sim.reset(seed=seed)
-    shape = (sim.n_envs, sim.n_agents, sim.act_dim)
+    return evaluate_raw(env, ModelPolicy(model, with_state), episodes, seed=seed, **env_kwargs)
 
-    def step():
-        obs = agent_obs_dict(sim.observations(), sim.state() if with_state else None, sim.n_agents)
-        actions, _ = model.predict(obs, deterministic=True)
-        actions = np.asarray(actions, dtype=np.float32).reshape(shape)
-        actions[~sim.alive] = 0.0  # destroyed agents' actions are ignored, as in AgentVecEnv
-        result = sim.step(actions)
-        return result.reward, result.terminated, result.success
 
-    return first_episodes(step, lambda: sim.t, sim.reset_slots, episodes)
+def load_baseline_run(run: Path, checkpoint: str = "best") -> tuple[BaselineConfig, ModelPolicy]:
+    """A learning baseline's config and its checkpointed model as a policy (``checkpoint``: best or latest).
+
+    Raises:
+        RunDirError: not a learning baseline's run, or a missing/corrupted checkpoint.
+    """
+    from cg_agent.loop import load_checkpoint
+
+    cfg = BaselineConfig.from_dict(read_config(run))
+    if not cfg.learning:
+        raise RunDirError(f"{run} is a {cfg.method} evaluation: it has no model")
+    model, _ = load_checkpoint(run, checkpoint, cfg.env)
+    return cfg, ModelPolicy(model, with_state=cfg.method == "mappo")
 
 
 def train_baseline(

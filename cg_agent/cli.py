@@ -73,16 +73,32 @@ def _cmd_baseline(args: argparse.Namespace) -> int:
     return 0
 
 
+def _is_baseline_run(run) -> bool:
+    """Whether a run directory holds a ``cg-agent baseline`` run (its config names a method)."""
+    from cg_agent.run_dir import read_config
+
+    return "method" in read_config(run)
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from cg_agent.evaluation import evaluate_controller, model_controller
-    from cg_agent.train import load_run_model
-
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    cfg, model, graph_init = load_run_model(Path(args.run), args.checkpoint)
-    summary = evaluate_controller(model_controller(model), cfg.cg_config(), args.episodes, graph_init=graph_init)
+    run = Path(args.run)
+    if _is_baseline_run(run):
+        from baselines.train import load_baseline_run
+        from cg_envs.rollout import EVAL_SEED_BASE, evaluate_raw
+
+        cfg, policy = load_baseline_run(run, args.checkpoint)
+        summary = evaluate_raw(cfg.env, policy, args.episodes, seed=EVAL_SEED_BASE, **cfg.env_kwargs)
+    else:
+        from cg_agent.evaluation import evaluate_controller, model_controller
+        from cg_agent.train import load_run_model
+
+        cfg, model, graph_init = load_run_model(run, args.checkpoint)
+        summary = evaluate_controller(model_controller(model), cfg.cg_config(), args.episodes,
+                                      graph_init=graph_init)
     out = summary.as_dict()
     out.update(run=args.run, checkpoint=args.checkpoint, env=cfg.env)
     print(json.dumps(out))
@@ -95,6 +111,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from cg_agent.render_run import replay, write_dashboard, write_gif
     from cg_agent.train import load_run_model
 
+    if _is_baseline_run(Path(args.run)):
+        return _render_baseline(args)
     cfg, model, graph_init = load_run_model(Path(args.run), args.checkpoint)
     kwargs = {} if args.seed is None else {"seed": args.seed}
     if args.command == "render":
@@ -105,6 +123,21 @@ def _cmd_render(args: argparse.Namespace) -> int:
         out = replay(cfg, model, graph_init, frames=False, **kwargs)
         write_dashboard(out, args.png, title=f"{cfg.env} {args.run} (return {out['return']:.2f})")
         print(f"wrote {args.png} ({len(out['cluster_of'])} env steps, {len(out['decisions'])} decisions)")
+    return 0
+
+
+def _render_baseline(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from baselines.train import load_baseline_run
+    from cg_envs.rollout import EVAL_SEED_BASE, record_gif
+
+    if args.command == "dashboard":
+        raise ValueError(f"{args.run} is a raw-action baseline run: it has no Cooperation Graph to draw")
+    cfg, policy = load_baseline_run(Path(args.run), args.checkpoint)
+    seed = EVAL_SEED_BASE if args.seed is None else args.seed
+    n = record_gif(cfg.env, policy, args.gif, seed=seed, **cfg.env_kwargs)
+    print(f"wrote {n} frames to {args.gif}")
     return 0
 
 

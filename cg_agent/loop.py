@@ -261,3 +261,20 @@ def run_summary(cfg, method: str, state: dict) -> dict:
         "best_eval_success_rate": state["best_success"],
         "eval_episodes": cfg.eval_episodes,
     }
+
+
+def load_checkpoint(run: Path, checkpoint: str, env: str) -> tuple[Any, dict]:
+    """The ``DualClipPPO`` model and state of a run's checkpoint (``checkpoint``: "best" or "latest").
+
+    Raises:
+        RunDirError: a missing or corrupted checkpoint, or one from another env than ``env``.
+    """
+    from cg_agent.ppo import DualClipPPO
+
+    model_path, state = load_state(run, checkpoint)
+    if state.get("env") != env:
+        raise RunDirError(f"checkpoint {model_path} is from env {state.get('env')!r}, the run says {env!r}")
+    try:
+        return DualClipPPO.load(model_path, device="cpu"), state
+    except Exception as exc:  # a truncated or foreign zip: say which file
+        raise RunDirError(f"cannot load {model_path}: {exc}") from None

@@ -4,7 +4,7 @@ Layout of ``RUN``:
 
 | path | content |
 |---|---|
-| ``config.json`` | the resolved ``TrainConfig`` |
+| ``config.json`` | the resolved ``TrainConfig`` (CG-MARL) or ``BaselineConfig`` (``cg-agent baseline``) |
 | ``progress.csv`` | one row per update (``PROGRESS_COLUMNS``) |
 | ``eval.csv`` | one row per evaluation |
 | ``tb/`` | TensorBoard events (SB3 logger) |

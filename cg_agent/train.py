@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cg_agent.loop import Job, open_run, run_loop
-from cg_agent.run_dir import RunDirError, load_state, read_config
+from cg_agent.loop import Job, load_checkpoint, open_run, run_loop
+from cg_agent.run_dir import read_config
 from cg_agent.train_config import TrainConfig
 
 
@@ -134,16 +134,8 @@ def restore_rngs(sim, env_rng: list[dict]) -> None:
 
 def load_run_model(run: Path, checkpoint: str = "best"):
     """Load a run's config, model and graph init (``checkpoint`` is "best" or "latest")."""
-    from cg_agent.ppo import DualClipPPO
-
     cfg = TrainConfig.from_dict(read_config(run))
-    model_path, state = load_state(run, checkpoint)
-    if state.get("env") != cfg.env:
-        raise RunDirError(f"checkpoint {model_path} is from env {state.get('env')!r}, the run says {cfg.env!r}")
-    try:
-        model = DualClipPPO.load(model_path, device="cpu")
-    except Exception as exc:  # a truncated or foreign zip: say which file
-        raise RunDirError(f"cannot load {model_path}: {exc}") from None
+    model, state = load_checkpoint(run, checkpoint, cfg.env)
     graph_init = (np.asarray(state["graph_init"][0]), np.asarray(state["graph_init"][1]))
     return cfg, model, graph_init
 

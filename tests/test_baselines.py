@@ -258,3 +258,25 @@ def test_every_method_trains_on_cg_marls_reward():
     for env in ("aii", "hct"):
         cfg = load_baseline_config("ippo", env, None, [], episodes=1)
         assert cfg.env_kwargs == load_config(env).cg.get("env_kwargs", {})
+
+
+def test_cli_evaluate_and_render_a_baseline_run(tmp_path):
+    run = tmp_path / "mappo"
+    train_baseline(tiny("mappo", episodes=1), run, progress=False)
+    proc = cli("evaluate", str(run), "--episodes", "3", "--checkpoint", "latest")
+    out = json.loads(proc.stdout)
+    assert out["episodes"] == 3 and out["env"] == "aii"
+    from baselines.train import load_baseline_run
+
+    cfg, policy = load_baseline_run(run, "latest")
+    expected = evaluate_agents(policy.model, "aii", 3, with_state=True, **cfg.env_kwargs)
+    assert out["mean_return"] == pytest.approx(float(expected.returns.mean()))
+    gif = tmp_path / "a.gif"
+    cli("render", str(run), "--gif", str(gif), "--checkpoint", "latest")
+    assert gif.stat().st_size > 0
+    proc = cli("dashboard", str(run), "--png", str(tmp_path / "d.png"), check=False)
+    assert proc.returncode == 2 and "no Cooperation Graph" in proc.stderr
+    floor = tmp_path / "floor"
+    cli("baseline", "random", "--env", "aii", "--run-dir", str(floor), "--set", "eval_episodes=2")
+    proc = cli("evaluate", str(floor), check=False)
+    assert proc.returncode == 2 and "has no model" in proc.stderr
