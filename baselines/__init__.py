@@ -1,1 +1,2 @@
-"""Comparison controllers: scripted and random floors/ceilings, and (later) raw-action PPO baselines."""
+"""What CG-MARL is compared with: PPO on raw per-agent actions (``ippo``, ``ippo_independent``, ``mappo``;
+``train.py``), the scripted and random floors/ceilings, and the vector envs they train on."""
