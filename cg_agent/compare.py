@@ -3,10 +3,11 @@
 Runs are grouped by ``(env, method)`` from their ``summary.json``; every group reports the final evaluation
 success rate, return, env steps, episodes and wall-clock as the mean and a 95% confidence interval over its
 seeds (Student's t, ``mean +- t(0.975, n - 1) * sd / sqrt(n)``; a single seed has no interval). Curves
-interpolate each seed's ``eval.csv`` onto a common grid (env steps, wall-clock minutes) and draw the mean
-with the same interval as a band; runs that do not learn (floors and ceilings: no update, one evaluation) are
-drawn as dashed levels. All runs of one env must share the evaluation protocol (the same number of fixed
-evaluation episodes), or ``compare`` refuses them. The JSON follows marl-eval's layout:
+(success against env steps and against wall-clock, return against wall-clock) interpolate each seed's
+``eval.csv`` onto a common grid and draw the mean with the same interval as a band; runs that do not learn
+(floors and ceilings: no update, one evaluation) are drawn as dashed levels. All runs of one env must share
+the evaluation protocol (the same number of fixed evaluation episodes), or ``compare`` refuses them. The JSON
+follows marl-eval's layout:
 ``{env: {task: {algorithm: {"run_<seed>": {"step_<k>": {"step_count", "elapsed_time", "win_rate", "return"},
 "absolute_metrics": {"win_rate": [...], "return": [...]}}}}}}`` with the task named after the env.
 """
@@ -145,18 +146,27 @@ def marl_eval_json(groups: dict[tuple[str, str], list[Run]]) -> dict:
     return out
 
 
+PANELS = (
+    ("env_steps", 1.0, "env steps", "eval/success_rate", "eval success rate"),
+    ("wall_seconds", 1 / 60, "wall-clock minutes", "eval/success_rate", "eval success rate"),
+    ("wall_seconds", 1 / 60, "wall-clock minutes", "eval/return", "eval return"),
+)
+"""The curves of ``curves.png``, one column each: (x key, x scale, x label, y key, y label). The return panel
+shows progress where no method succeeds yet (HCT's partial rewards)."""
+
+
 def curves_png(groups: dict[tuple[str, str], list[Run]], path: Path, n_grid: int = 100) -> None:
-    """Success against env steps and against wall-clock: mean over seeds with a 95% CI band, per env."""
+    """Success against env steps and wall-clock, and return against wall-clock: mean over seeds with a 95% CI
+    band, one row per env; floors and ceilings are dashed levels."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     envs = sorted({env for env, _ in groups})
-    fig, axes = plt.subplots(len(envs), 2, figsize=(11, 4 * len(envs)), squeeze=False)
+    fig, axes = plt.subplots(len(envs), len(PANELS), figsize=(5.5 * len(PANELS), 4 * len(envs)), squeeze=False)
     for row, env in enumerate(envs):
-        for col, (xkey, scale, label) in enumerate((("env_steps", 1.0, "env steps"),
-                                                   ("wall_seconds", 1 / 60, "wall-clock minutes"))):
+        for col, (xkey, scale, xlabel, ykey, ylabel) in enumerate(PANELS):
             ax = axes[row, col]
             learning = [r for (e, _), runs in groups.items() if e == env for r in runs if not _is_fixed(r)]
             x_end = max((float(r.evals[-1][xkey]) * scale for r in learning), default=1.0)
@@ -164,25 +174,30 @@ def curves_png(groups: dict[tuple[str, str], list[Run]], path: Path, n_grid: int
                 if e != env:
                     continue
                 if all(_is_fixed(r) for r in runs):  # a floor or ceiling: one evaluation, drawn as a level
-                    mean, _ = mean_ci([float(r.evals[-1]["eval/success_rate"]) for r in runs])
-                    ax.plot([0.0, x_end], [mean, mean], ls="--", lw=1, label=f"{method} (no training: {mean:.0%})")
+                    mean, _ = mean_ci([float(r.evals[-1][ykey]) for r in runs])
+                    value = f"{mean:.0%}" if ykey == "eval/success_rate" else f"{mean:.2f}"
+                    ax.plot([0.0, x_end], [mean, mean], ls="--", lw=1, label=f"{method} (no training: {value})")
                     continue
                 xs = [np.array([float(v[xkey]) * scale for v in r.evals]) for r in runs]
-                ys = [np.array([float(v["eval/success_rate"]) for v in r.evals]) for r in runs]
+                ys = [np.array([float(v[ykey]) for v in r.evals]) for r in runs]
                 grid = np.linspace(0, min(x[-1] for x in xs), n_grid)
                 interp = np.array([np.interp(grid, x, y) for x, y in zip(xs, ys, strict=True)])
                 stats = [mean_ci(list(interp[:, i])) for i in range(n_grid)]
                 mean = np.array([m for m, _ in stats])
                 half = np.array([h for _, h in stats])
-                ax.plot(grid, mean, label=f"{method} ({len(runs)} seeds)")
-                ax.fill_between(grid, np.clip(mean - half, 0, 1), np.clip(mean + half, 0, 1), alpha=0.2)
-            ax.set_xlabel(label)
-            ax.set_ylabel("eval success rate")
-            ax.set_ylim(-0.02, 1.02)
+                lo, hi = mean - half, mean + half
+                if ykey == "eval/success_rate":
+                    lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
+                ax.plot(grid, mean, lw=2, label=f"{method} ({len(runs)} seeds)")
+                ax.fill_between(grid, lo, hi, alpha=0.2)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
+            if ykey == "eval/success_rate":
+                ax.set_ylim(-0.02, 1.02)
             ax.set_title(env)
-            ax.legend(fontsize=8)
+            ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
 
 
