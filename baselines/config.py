@@ -9,13 +9,12 @@ method of a comparison trains on the same reward.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from cg_agent.train_config import PPOConfig, reject_unknown, resolve_config_data
+from cg_agent.train_config import PPOConfig, RunConfig, resolve_config_data
 
 LEARNING_METHODS = ("ippo", "ippo_independent", "mappo")
 """Baselines trained with PPO on raw per-agent actions."""
@@ -36,51 +35,25 @@ class NetConfig:
 
 
 @dataclass
-class BaselineConfig:
-    """Everything a baseline run needs; saved as ``config.json`` in the run directory."""
+class BaselineConfig(RunConfig):
+    """Everything a baseline run needs (the shared run fields of ``RunConfig`` and these); saved as
+    ``config.json`` in the run directory. ``dual_clip = "none"`` in ``ppo`` is SB3's standard PPO loss."""
 
-    env: str = "aii"
-    """Benchmark: "aii" or "hct"."""
+    SECTIONS: ClassVar[dict[str, type]] = {"ppo": PPOConfig, "net": NetConfig}
+
     method: str = "ippo"
     """One of ``METHODS``."""
-    seed: int = 0
-    """Seed of the training envs (env b gets seed + b), the policy initialisation and sampling."""
     n_envs: int = 32
     """Envs stepped together; the VecEnv has ``n_envs * N`` agent slots."""
-    episodes: int | None = None
-    """Budget in completed training episodes (None: no episode limit)."""
-    minutes: float | None = None
-    """Budget in wall-clock minutes of training (None: no time limit)."""
-    eval_every: int = 2
-    """Updates between deterministic evaluations."""
-    eval_episodes: int = 200
-    """Evaluation episodes (the fixed evaluation seeds of ``cg_envs.rollout.eval_seeds``, as CG-MARL's)."""
-    checkpoint_every: int = 2
-    """Updates between checkpoints of the latest state."""
-    torch_threads: int = 1
-    """torch intra-op threads."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Fields of the env's config (``AIIConfig`` / ``HCTConfig``)."""
-    ppo: PPOConfig = field(default_factory=PPOConfig)
-    """PPO hyper-parameters (``dual_clip = "none"``: SB3's standard PPO loss)."""
     net: NetConfig = field(default_factory=NetConfig)
     """Network size."""
 
     def __post_init__(self) -> None:
-        if self.env not in ("aii", "hct"):
-            raise ValueError(f"env must be 'aii' or 'hct', got {self.env!r}")
         if self.method not in METHODS:
             raise ValueError(f"unknown baseline {self.method!r}; known: {list(METHODS)}")
-        for name in ("n_envs", "eval_every", "eval_episodes", "checkpoint_every", "torch_threads"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if self.episodes is not None and (not isinstance(self.episodes, int) or self.episodes < 1):
-            raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
-        if self.minutes is not None and not (isinstance(self.minutes, (int, float)) and self.minutes > 0):
-            raise ValueError(f"minutes must be a positive number, got {self.minutes!r}")
-        if self.ppo.n_steps < 1 or self.ppo.batch_size < 2 or self.ppo.n_epochs < 1:
-            raise ValueError("ppo.n_steps and ppo.n_epochs must be >= 1 and ppo.batch_size >= 2")
+        super().__post_init__()
         if not self.net.hidden or any(not isinstance(h, int) or h < 1 for h in self.net.hidden):
             raise ValueError(f"net.hidden must be a non-empty list of positive integers, got {self.net.hidden!r}")
         from cg_envs import get_entry
@@ -91,22 +64,6 @@ class BaselineConfig:
     def learning(self) -> bool:
         """Whether this method trains (False for the floors and ceilings, which are only evaluated)."""
         return self.method in LEARNING_METHODS
-
-    def to_dict(self) -> dict[str, Any]:
-        """Plain dict (JSON-ready)."""
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> BaselineConfig:
-        """Build from a plain dict, rejecting unknown keys at every level."""
-        d = dict(d)
-        reject_unknown(cls, d, "")
-        ppo = d.pop("ppo", {})
-        net = d.pop("net", {})
-        reject_unknown(PPOConfig, ppo, "ppo.")
-        reject_unknown(NetConfig, net, "net.")
-        ppo = {k: (None if isinstance(v, str) and v.lower() == "none" else v) for k, v in ppo.items()}
-        return cls(ppo=PPOConfig(**ppo), net=NetConfig(**net), **d)
 
 
 def default_baseline_config_path(env: str) -> Path:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from baselines.config import BaselineConfig
-from cg_agent.loop import Job, fresh_state, open_run, run_loop, run_summary
+from cg_agent.loop import Job, fresh_state, open_run, resume_model, rng_snapshot, run_loop, run_summary
 from cg_agent.run_dir import EVAL_COLUMNS, CSVLog, RunDirError, check_fresh, read_config, write_json_atomic
 from cg_envs.rollout import EVAL_SEED_BASE, RolloutSummary
 
@@ -40,19 +40,14 @@ def make_baseline_model(cfg: BaselineConfig, env):
     from baselines.agent_policy import AgentMLPPolicy
     from cg_agent.ppo import DualClipPPO
 
-    p = cfg.ppo
-    return DualClipPPO(
-        AgentMLPPolicy, env, learning_rate=p.learning_rate, n_steps=p.n_steps, batch_size=p.batch_size,
-        n_epochs=p.n_epochs, gamma=p.gamma, gae_lambda=p.gae_lambda, clip_range=p.clip_range, ent_coef=p.ent_coef,
-        vf_coef=p.vf_coef, max_grad_norm=p.max_grad_norm, target_kl=p.target_kl, dual_clip=p.dual_clip,
-        policy_kwargs=policy_kwargs(cfg), seed=cfg.seed, device="cpu", verbose=0,
-    )
+    return DualClipPPO(AgentMLPPolicy, env, **cfg.ppo.algorithm_kwargs(), policy_kwargs=policy_kwargs(cfg),
+                       seed=cfg.seed, device="cpu", verbose=0)
 
 
 class ModelPolicy:
     """A trained raw-action model as a batched-core policy: ``act(sim) -> (B, N, act_dim)`` (deterministic).
 
-    Destroyed agents get zero actions (the core ignores them either way, as ``AgentVecEnv`` does).
+    Rows of destroyed agents are whatever the model gives: the core ignores them (``BatchedSim.step``).
 
     Args:
         model: an SB3 model whose policy takes ``AgentDictObs`` dicts.
@@ -67,9 +62,7 @@ class ModelPolicy:
 
         obs = agent_obs_dict(sim.observations(), sim.state() if self.with_state else None, sim.n_agents)
         actions, _ = self.model.predict(obs, deterministic=True)
-        actions = np.asarray(actions, dtype=np.float32).reshape(sim.n_envs, sim.n_agents, sim.act_dim)
-        actions[~sim.alive] = 0.0
-        return actions
+        return np.asarray(actions, dtype=np.float32).reshape(sim.n_envs, sim.n_agents, sim.act_dim)
 
 
 def evaluate_agents(model, env: str, episodes: int, with_state: bool, seed: int = EVAL_SEED_BASE,
@@ -143,13 +136,8 @@ def train_baseline(
 
     from baselines.agent_obs import AgentDictObs
     from baselines.agent_vec_env import AgentVecEnv
-    from cg_agent.train import restore_rngs, rng_snapshot
 
-    if resume and method is not None:
-        saved = BaselineConfig.from_dict(read_config(run))
-        if saved.method != method:
-            raise RunDirError(f"{run} is a {saved.method} run, not {method}")
-    cfg, model_path, state = open_run(run, cfg, resume, BaselineConfig.from_dict, episodes, minutes, env)
+    cfg, model_path, state = open_run(run, cfg, resume, BaselineConfig.from_dict, episodes, minutes, env, method)
     if not cfg.learning:
         raise ValueError(f"{run} holds a {cfg.method} evaluation: nothing to resume")
     torch.set_num_threads(cfg.torch_threads)
@@ -157,13 +145,8 @@ def train_baseline(
     with_state = cfg.method == "mappo"
     wrapped = VecMonitor(AgentDictObs(venv, with_state=with_state))
     if resume:
-        from cg_agent.ppo import DualClipPPO
-
-        model = DualClipPPO.load(model_path, env=wrapped, device="cpu")
-        restore_rngs(venv.sim, state["env_rng"])
-        torch.set_rng_state(torch.tensor(state["torch_rng"], dtype=torch.uint8))
+        model = resume_model(model_path, wrapped, venv.sim, state)
         venv.env_steps = state["env_steps"]
-        model._last_obs = None  # start fresh episodes from the restored generators
     else:
         model = make_baseline_model(cfg, wrapped)
         venv.seed(cfg.seed)

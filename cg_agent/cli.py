@@ -152,6 +152,20 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_run_args(p: argparse.ArgumentParser, config_file: str, set_example: str, default_run: str) -> None:
+    """The config, budget, run-directory, resume and progress flags ``train`` and ``baseline`` share."""
+    p.add_argument("--config", default=None, help=f"TOML config file (default: the embedded {config_file})")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"override a config value, e.g. --set {set_example}")
+    p.add_argument("--seed", type=int, default=None, help="run seed (default: the config's)")
+    p.add_argument("--episodes", type=int, default=None, help="budget: completed training episodes")
+    p.add_argument("--minutes", type=float, default=None,
+                   help="budget: wall-clock minutes of rollouts and updates (evaluations not counted)")
+    p.add_argument("--run-dir", default=None, help=f"run directory (default {default_run})")
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cg-agent`` (one subparser per subcommand)."""
     parser = argparse.ArgumentParser(prog="cg-agent", description=__doc__.splitlines()[0])
@@ -166,16 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train CG-MARL (dual-clip PPO, attention policy) on a benchmark")
     p.add_argument("--env", choices=["aii", "hct"], default=None, help="benchmark (required for a new run)")
-    p.add_argument("--config", default=None, help="TOML config file (default: the embedded cg_agent/configs/ENV.toml)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value, e.g. --set ppo.n_epochs=8 --set cg.t_deg=10")
-    p.add_argument("--seed", type=int, default=None, help="run seed (default: the config's)")
-    p.add_argument("--episodes", type=int, default=None, help="budget: completed training episodes")
-    p.add_argument("--minutes", type=float, default=None,
-                   help="budget: wall-clock minutes of rollouts and updates (evaluations not counted)")
-    p.add_argument("--run-dir", default=None, help="run directory (default runs/ENV/cg_marl/seedS)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_run_args(p, "cg_agent/configs/ENV.toml", "ppo.n_epochs=8 --set cg.t_deg=10", "runs/ENV/cg_marl/seedS")
     p.set_defaults(func=_cmd_train)
 
     from baselines.config import METHODS
@@ -187,17 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "evaluation seeds and written as a run directory for `cg-agent compare`.")
     p.add_argument("name", choices=list(METHODS), help="baseline")
     p.add_argument("--env", choices=["aii", "hct"], required=True, help="benchmark")
-    p.add_argument("--config", default=None,
-                   help="TOML config file (default: the embedded baselines/configs/ENV.toml)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config value, e.g. --set ppo.n_epochs=8 --set net.hidden=[128,128]")
-    p.add_argument("--seed", type=int, default=None, help="run seed (default: the config's)")
-    p.add_argument("--episodes", type=int, default=None, help="budget: completed training episodes")
-    p.add_argument("--minutes", type=float, default=None,
-                   help="budget: wall-clock minutes of rollouts and updates (evaluations not counted)")
-    p.add_argument("--run-dir", default=None, help="run directory (default runs/ENV/NAME/seedS)")
-    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir from its latest checkpoint")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_run_args(p, "baselines/configs/ENV.toml", "ppo.n_epochs=8 --set net.hidden=[128,128]",
+                  "runs/ENV/NAME/seedS")
     p.set_defaults(func=_cmd_baseline)
 
     p = sub.add_parser("evaluate", help="evaluate a trained run on the fixed evaluation seeds")

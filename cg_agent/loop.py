@@ -72,7 +72,7 @@ def fresh_state(env: str) -> dict[str, Any]:
 
 
 def open_run(run: Path, cfg, resume: bool, from_dict: Callable[[dict], Any], episodes: int | None,
-             minutes: float | None, env: str | None) -> tuple[Any, Path | None, dict]:
+             minutes: float | None, env: str | None, method: str | None = None) -> tuple[Any, Path | None, dict]:
     """Check the run directory and resolve the config of a fresh or resumed run.
 
     Args:
@@ -83,12 +83,14 @@ def open_run(run: Path, cfg, resume: bool, from_dict: Callable[[dict], Any], epi
         episodes: when resuming, a new episode budget (total); None keeps the saved one.
         minutes: when resuming, a new wall-clock budget (total); None keeps the saved one.
         env: when resuming, the env the caller expects (a mismatch is an error).
+        method: when resuming, the method the caller expects (a mismatch is an error; a config without a
+            ``method`` field is a CG-MARL run).
 
     Returns:
         ``(cfg, model_path, state)``: the model path and saved state are ``None`` / fresh for a new run.
 
     Raises:
-        RunDirError: a fresh run over an existing one, a missing/corrupted run, or another env's run.
+        RunDirError: a fresh run over an existing one, a missing/corrupted run, or another env's or method's run.
         ValueError: no config for a new run, or no budget.
     """
     model_path = None
@@ -97,8 +99,9 @@ def open_run(run: Path, cfg, resume: bool, from_dict: Callable[[dict], Any], epi
         expected = env if env is not None else (cfg.env if cfg is not None else saved.env)
         if expected != saved.env:
             raise RunDirError(f"{run} is a run on {saved.env!r}, not {expected!r}")
-        if cfg is not None and getattr(cfg, "method", None) != getattr(saved, "method", None):
-            raise RunDirError(f"{run} is a {getattr(saved, 'method', 'cg_marl')} run, not {cfg.method}")
+        saved_method = getattr(saved, "method", "cg_marl")
+        if method is not None and method != saved_method:
+            raise RunDirError(f"{run} is a {saved_method} run, not {method}")
         cfg = saved
         if episodes is not None or minutes is not None:
             cfg.episodes, cfg.minutes = episodes, minutes
@@ -116,6 +119,39 @@ def open_run(run: Path, cfg, resume: bool, from_dict: Callable[[dict], Any], epi
     run.mkdir(parents=True, exist_ok=True)
     write_json_atomic(run / "config.json", cfg.to_dict())
     return cfg, model_path, state
+
+
+def rng_snapshot(sim) -> dict[str, Any]:
+    """The RNG states a checkpoint needs: every env slot's generator and torch's."""
+    import torch
+
+    return {"env_rng": [rng.bit_generator.state for rng in sim.rngs], "torch_rng": torch.get_rng_state().tolist()}
+
+
+def resume_model(model_path: Path, env, sim, state: dict) -> Any:
+    """Load a checkpointed ``DualClipPPO`` onto ``env`` and put back the RNG states of ``rng_snapshot``.
+
+    Args:
+        model_path: the checkpoint's ``model.zip``.
+        env: the training VecEnv (wrapped as the model expects).
+        sim: the batched core under ``env``, whose per-slot generators are restored.
+        state: the checkpoint's state (``env_rng``, ``torch_rng``).
+
+    Returns:
+        The model, with no last observation: the next ``learn`` starts fresh episodes from the restored
+        generators (episodes in flight at checkpoint time are discarded).
+    """
+    import torch
+
+    from cg_agent.ppo import DualClipPPO
+
+    model = DualClipPPO.load(model_path, env=env, device="cpu")
+    sim.rngs = [np.random.Generator(np.random.PCG64()) for _ in range(sim.n_envs)]
+    for rng, s in zip(sim.rngs, state["env_rng"], strict=True):
+        rng.bit_generator.state = s
+    torch.set_rng_state(torch.tensor(state["torch_rng"], dtype=torch.uint8))
+    model._last_obs = None
+    return model
 
 
 class _EpisodeCounter:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cg_agent.loop import Job, load_checkpoint, open_run, run_loop
+from cg_agent.loop import Job, load_checkpoint, open_run, resume_model, rng_snapshot, run_loop
 from cg_agent.run_dir import read_config
 from cg_agent.train_config import TrainConfig
 
@@ -28,22 +28,10 @@ def make_model(cfg: TrainConfig, env):
     from cg_agent.policy import CGAttentionPolicy
     from cg_agent.ppo import DualClipPPO
 
-    p = cfg.ppo
     return DualClipPPO(
         CGAttentionPolicy,
         env,
-        learning_rate=p.learning_rate,
-        n_steps=p.n_steps,
-        batch_size=p.batch_size,
-        n_epochs=p.n_epochs,
-        gamma=p.gamma,
-        gae_lambda=p.gae_lambda,
-        clip_range=p.clip_range,
-        ent_coef=p.ent_coef,
-        vf_coef=p.vf_coef,
-        max_grad_norm=p.max_grad_norm,
-        target_kl=p.target_kl,
-        dual_clip=p.dual_clip,
+        **cfg.ppo.algorithm_kwargs(),
         policy_kwargs=dict(width=cfg.policy.width, n_blocks=cfg.policy.n_blocks, token_ids=cfg.policy.token_ids),
         seed=cfg.seed,
         device="cpu",
@@ -84,19 +72,15 @@ def train(
     from cg_agent.cg_vec_env import CGVecEnv
     from cg_agent.evaluation import evaluate_controller, model_controller
 
-    cfg, model_path, state = open_run(run, cfg, resume, TrainConfig.from_dict, episodes, minutes, env)
+    cfg, model_path, state = open_run(run, cfg, resume, TrainConfig.from_dict, episodes, minutes, env,
+                                      method="cg_marl" if resume else None)
     torch.set_num_threads(cfg.torch_threads)
     cg = cfg.cg_config()
 
     venv = CGVecEnv(cg, n_envs=cfg.n_envs)
     if resume:
-        from cg_agent.ppo import DualClipPPO
-
-        model = DualClipPPO.load(model_path, env=VecMonitor(venv), device="cpu")
+        model = resume_model(model_path, VecMonitor(venv), venv.core.sim, state)
         venv.core.graph.set_init(np.asarray(state["graph_init"][0]), np.asarray(state["graph_init"][1]))
-        restore_rngs(venv.core.sim, state["env_rng"])
-        torch.set_rng_state(torch.tensor(state["torch_rng"], dtype=torch.uint8))
-        model._last_obs = None  # start fresh episodes from the restored generators
     else:
         model = make_model(cfg, VecMonitor(venv))
         venv.seed(cfg.seed)
@@ -116,20 +100,6 @@ def train(
         extra_row=lambda: {"rollout/noop_fraction": venv.core.pop_noop_fraction()},
     )
     return run_loop(cfg, run, job, state, resume, progress)
-
-
-def rng_snapshot(sim) -> dict:
-    """The RNG states a checkpoint needs: every env slot's generator and torch's."""
-    import torch
-
-    return {"env_rng": [rng.bit_generator.state for rng in sim.rngs], "torch_rng": torch.get_rng_state().tolist()}
-
-
-def restore_rngs(sim, env_rng: list[dict]) -> None:
-    """Put saved generator states back into every slot of a batched core."""
-    sim.rngs = [np.random.Generator(np.random.PCG64()) for _ in range(sim.n_envs)]
-    for rng, s in zip(sim.rngs, env_rng, strict=True):
-        rng.bit_generator.state = s
 
 
 def load_run_model(run: Path, checkpoint: str = "best"):

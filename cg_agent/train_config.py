@@ -13,7 +13,7 @@ import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from cg_agent.cg_core import CGConfig
 
@@ -47,6 +47,10 @@ class PPOConfig:
     target_kl: float | None = None
     """Early-stop an update's epochs past this KL (None: never)."""
 
+    def algorithm_kwargs(self) -> dict[str, Any]:
+        """These values as keyword arguments of ``cg_agent.ppo.DualClipPPO``."""
+        return dataclasses.asdict(self)
+
 
 @dataclass
 class PolicyConfig:
@@ -62,15 +66,19 @@ class PolicyConfig:
 
 
 @dataclass
-class TrainConfig:
-    """Everything a CG-MARL training run needs; saved as ``config.json`` in the run directory."""
+class RunConfig:
+    """The fields and checks every training run shares (CG-MARL's ``TrainConfig``, the baselines'
+    ``baselines.config.BaselineConfig``); a subclass adds its own sections and checks."""
+
+    SECTIONS: ClassVar[dict[str, type]] = {"ppo": PPOConfig}
+    """Nested sections (TOML tables) and their dataclasses."""
 
     env: str = "aii"
     """Benchmark: "aii" or "hct"."""
     seed: int = 0
     """Seed of the training envs (slot b gets seed + b), the policy initialisation and sampling."""
     n_envs: int = 128
-    """Controller slots stepped together."""
+    """Envs (slots) stepped together."""
     episodes: int | None = None
     """Budget in completed training episodes (None: no episode limit)."""
     minutes: float | None = None
@@ -78,17 +86,13 @@ class TrainConfig:
     eval_every: int = 2
     """Updates between deterministic evaluations."""
     eval_episodes: int = 200
-    """Evaluation episodes (the fixed evaluation seeds of ``cg_envs.rollout.eval_seed``)."""
+    """Evaluation episodes (the fixed evaluation seeds of ``cg_envs.rollout.eval_seeds``, shared by every method)."""
     checkpoint_every: int = 2
     """Updates between checkpoints of the latest state."""
     torch_threads: int = 1
     """torch intra-op threads."""
-    cg: dict[str, Any] = field(default_factory=dict)
-    """Fields of ``CGConfig`` (besides ``env``)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """PPO hyper-parameters."""
-    policy: PolicyConfig = field(default_factory=PolicyConfig)
-    """Policy size."""
 
     def __post_init__(self) -> None:
         if self.env not in ("aii", "hct"):
@@ -103,27 +107,46 @@ class TrainConfig:
             raise ValueError(f"minutes must be a positive number, got {self.minutes!r}")
         if self.ppo.n_steps < 1 or self.ppo.batch_size < 2 or self.ppo.n_epochs < 1:
             raise ValueError("ppo.n_steps and ppo.n_epochs must be >= 1 and ppo.batch_size >= 2")
-        self.cg_config()  # validates the cg section
-
-    def cg_config(self) -> CGConfig:
-        """The resolved CG configuration of this run."""
-        return CGConfig.from_dict({"env": self.env, **self.cg}).resolved()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready)."""
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
-        """Build from a plain dict, rejecting unknown keys at every level."""
+    def from_dict(cls, d: dict[str, Any]):
+        """Build from a plain dict, rejecting unknown keys at every level (``"none"`` in ``ppo`` is None)."""
         d = dict(d)
         reject_unknown(cls, d, "")
-        ppo = d.pop("ppo", {})
-        policy = d.pop("policy", {})
-        reject_unknown(PPOConfig, ppo, "ppo.")
-        reject_unknown(PolicyConfig, policy, "policy.")
-        ppo = {k: (None if isinstance(v, str) and v.lower() == "none" else v) for k, v in ppo.items()}
-        return cls(ppo=PPOConfig(**ppo), policy=PolicyConfig(**policy), **d)
+        sections = {}
+        for name, section_cls in cls.SECTIONS.items():
+            values = d.pop(name, {})
+            reject_unknown(section_cls, values, name + ".")
+            if name == "ppo":
+                values = {k: (None if isinstance(v, str) and v.lower() == "none" else v) for k, v in values.items()}
+            sections[name] = section_cls(**values)
+        return cls(**sections, **d)
+
+
+@dataclass
+class TrainConfig(RunConfig):
+    """Everything a CG-MARL training run needs; saved as ``config.json`` in the run directory."""
+
+    SECTIONS: ClassVar[dict[str, type]] = {"ppo": PPOConfig, "policy": PolicyConfig}
+
+    n_envs: int = 128
+    """Controller slots stepped together."""
+    cg: dict[str, Any] = field(default_factory=dict)
+    """Fields of ``CGConfig`` (besides ``env``)."""
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    """Policy size."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.cg_config()  # validates the cg section
+
+    def cg_config(self) -> CGConfig:
+        """The resolved CG configuration of this run."""
+        return CGConfig.from_dict({"env": self.env, **self.cg}).resolved()
 
 
 SMALL_AII_OVERRIDES = [

@@ -24,3 +24,16 @@ class BoundModule:
         self.parallel_env = functools.partial(module.parallel_env, **kwargs)
         self.env = functools.partial(module.env, **kwargs)
         self.raw_env = functools.partial(module.raw_env, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """One torch thread: two threads collapse when another process is busy (DESIGN.md section 6). Modules
+    that train take it with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``; torch is imported
+    only by them."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

@@ -190,15 +190,6 @@ def test_seed_then_reset():
     np.testing.assert_array_equal(single.reset(), first[10:])  # env 1 of seed 4 is seed 5
 
 
-@pytest.fixture
-def one_torch_thread():
-    torch = pytest.importorskip("torch")
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)  # a tiny net: a second thread only contends (4.5 s instead of 0.2 s on a busy box)
-    yield
-    torch.set_num_threads(before)
-
-
 @pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")  # 480 samples, batch 64: intended
 def test_sb3_ppo_runs(one_torch_thread):
     from stable_baselines3 import PPO

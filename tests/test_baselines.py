@@ -3,11 +3,7 @@ evaluation, and the ``cg-agent baseline`` command (tiny budgets, resume, floors,
 
 from __future__ import annotations
 
-import csv
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,21 +14,10 @@ from baselines.agent_policy import AgentMLPPolicy
 from baselines.agent_vec_env import AgentVecEnv
 from baselines.config import LEARNING_METHODS, METHODS, load_baseline_config
 from baselines.train import evaluate_agents, make_baseline_model, train_baseline
+from tests.helpers import cli, rows
 
 TINY = ["n_envs=2", "eval_episodes=3", "eval_every=1", "checkpoint_every=1", "ppo.n_steps=8", "ppo.batch_size=60",
         "ppo.n_epochs=1", "net.hidden=[8]", "env_kwargs={max_cycles=20}"]
-
-
-def cli(*args: str, check: bool = True) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, "-m", "cg_agent.cli", *args], capture_output=True, text=True, timeout=300)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"cg-agent {args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
-    return proc
-
-
-def rows(path: Path) -> list[dict]:
-    with path.open() as f:
-        return list(csv.DictReader(f))
 
 
 def tiny(method: str, env: str = "aii", **top):

@@ -298,15 +298,6 @@ def test_gymnasium_and_sb3_env_checkers_pass(cfg):
         assert env.observation_space.contains(obs)
 
 
-@pytest.fixture
-def one_torch_thread():
-    torch = pytest.importorskip("torch")
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)  # tiny nets: more threads only contend (DESIGN.md section 6)
-    yield
-    torch.set_num_threads(before)
-
-
 @pytest.mark.parametrize(
     "cfg",
     [

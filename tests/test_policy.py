@@ -11,14 +11,7 @@ from torch.nn import functional as F
 
 from cg_agent.policy import MASKED_LOGIT, CGAttentionPolicy, _EdgeAttention
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread: two threads collapse when another process is busy (DESIGN.md section 6)."""
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 N, K, T, FA, FT = 7, 4, 5, 6, 3

@@ -13,14 +13,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from cg_agent.policy import CGAttentionPolicy
 from cg_agent.ppo import DualClipPPO, dual_clip_fraction, dual_clip_policy_loss
 
-
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread: two threads collapse when another process is busy (DESIGN.md section 6)."""
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 TRAIN_KEYS = {

@@ -17,13 +17,7 @@ AII_SMALL = dict(n_hunters=6, n_invaders=2, n_landmarks=3)
 HCT_SMALL = dict(n_workers=10, n_cargos=2)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """One torch thread: two threads collapse when another process is busy (DESIGN.md section 6)."""
-    threads = th.get_num_threads()
-    th.set_num_threads(1)
-    yield
-    th.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _parallel_envs(venv):

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,21 +11,10 @@ import pytest
 
 from cg_agent.train import load_run_model, train
 from cg_agent.train_config import load_config
+from tests.helpers import cli, rows
 
 TINY = ["n_envs=4", "eval_episodes=4", "eval_every=1", "checkpoint_every=1", "ppo.n_steps=8", "ppo.batch_size=16",
         "ppo.n_epochs=1", "policy.width=16"]
-
-
-def cli(*args: str, check: bool = True) -> subprocess.CompletedProcess:
-    proc = subprocess.run([sys.executable, "-m", "cg_agent.cli", *args], capture_output=True, text=True, timeout=300)
-    if check and proc.returncode != 0:
-        raise AssertionError(f"cg-agent {args} failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
-    return proc
-
-
-def rows(path: Path) -> list[dict]:
-    with path.open() as f:
-        return list(csv.DictReader(f))
 
 
 def tiny_config(env: str = "aii", episodes: int = 8, **top):
