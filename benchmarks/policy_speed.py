@@ -9,7 +9,11 @@ Usage::
 
     python benchmarks/policy_speed.py                 # full table, fp32 and bf16 autocast
     python benchmarks/policy_speed.py --quick         # widths 32/64, one block, fewer repeats
-    python benchmarks/policy_speed.py --threads 2     # see DESIGN.md section 6 before trusting 2 threads
+    python benchmarks/policy_speed.py --threads 2     # two threads collapse when the other core is busy
+    python benchmarks/policy_speed.py --quick --no-bf16 --heads autoregressive independent   # the heads A/B
+
+The observation shapes are the real ones of the Cooperation Graph envs at their default configs (read off
+``CGCore``), so the table follows the observation as it changes.
 """
 
 from __future__ import annotations
@@ -21,7 +25,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
 import torch as th
 from gymnasium import spaces
 from torch.nn import functional as F
@@ -29,16 +32,21 @@ from torch.nn import functional as F
 from cg_agent.policy import CGAttentionPolicy
 from cg_agent.ppo import dual_clip_policy_loss
 
-SHAPES = {
-    # name: (N agents, K clusters, T targets, Fa, Ft)
-    "AII": (15, 6, 15, 6, 7),
-    "HCT": (50, 6, 8, 8, 8),
-}
+SHAPES = ("AII", "HCT")
+
+
+def real_spaces(shape: str) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
+    """The observation and action spaces of the CG env of ``shape`` at its default config."""
+    from cg_agent.cg_core import CGConfig, CGCore
+
+    core = CGCore(CGConfig(env=shape.lower()), n_envs=1)
+    return core.observation_space, core.action_space
 
 
 @dataclass
 class Row:
     shape: str
+    heads: str
     width: int
     n_blocks: int
     params: int
@@ -46,33 +54,23 @@ class Row:
     forward: float
 
 
-def make_spaces(n: int, k: int, t: int, fa: int, ft: int) -> tuple[spaces.Dict, spaces.MultiDiscrete]:
-    """The CG observation and action spaces for the given sizes."""
-    box = spaces.Box
-    obs_space = spaces.Dict(
-        {
-            "agents": box(-np.inf, np.inf, (n, fa), np.float32),
-            "targets": box(-np.inf, np.inf, (t, ft), np.float32),
-            "agent_cluster": box(0, 1, (n, k), np.float32),
-            "cluster_target": box(0, 1, (k, t), np.float32),
-            "time": box(0, 1, (1,), np.float32),
-        }
-    )
-    return obs_space, spaces.MultiDiscrete([k, k, t, t])
-
-
-def random_batch(
-    batch: int, n: int, k: int, t: int, fa: int, ft: int, gen: th.Generator
-) -> dict[str, th.Tensor]:
+def random_batch(batch: int, obs_space: spaces.Dict, gen: th.Generator) -> dict[str, th.Tensor]:
     """Random valid CG observations, each a dict entry of shape (batch, ...)."""
+    n, k = obs_space["agent_cluster"].shape
+    t = obs_space["cluster_target"].shape[1]
     # agents use only the first k - 1 clusters, so at least one cluster is empty and masking is exercised
-    cluster = th.randint(0, max(k - 1, 1), (batch, n), generator=gen)
-    target = th.randint(0, t, (batch, k), generator=gen)
+    cluster = F.one_hot(th.randint(0, max(k - 1, 1), (batch, n), generator=gen), k).float()
+    target = F.one_hot(th.randint(0, t, (batch, k), generator=gen), t).float()
+    agents = th.randn(batch, *obs_space["agents"].shape, generator=gen)
+    agents[..., -1] = ((cluster.cumsum(1) * cluster) == 1).any(-1).float()  # FIFO head: lowest index
+    clusters = th.rand(batch, *obs_space["clusters"].shape, generator=gen)
+    clusters[..., 1] = ((target.cumsum(1) * target) == 1).any(-1).float()
     return {
-        "agents": th.randn(batch, n, fa, generator=gen),
-        "targets": th.randn(batch, t, ft, generator=gen),
-        "agent_cluster": F.one_hot(cluster, k).float(),
-        "cluster_target": F.one_hot(target, t).float(),
+        "agents": agents,
+        "targets": th.randn(batch, *obs_space["targets"].shape, generator=gen),
+        "clusters": clusters,
+        "agent_cluster": cluster,
+        "cluster_target": target,
         "time": th.rand(batch, 1, generator=gen),
     }
 
@@ -91,16 +89,17 @@ def time_calls(fn: Callable[[], None], n_calls: int, repeats: int) -> float:
 
 
 def bench(
-    shape: str, width: int, n_blocks: int, batches: list[int], precisions: list[str], repeats: int
+    shape: str, heads: str, width: int, n_blocks: int, batches: list[int], precisions: list[str], repeats: int
 ) -> Row:
     """Time one configuration."""
-    n, k, t, fa, ft = SHAPES[shape]
-    obs_space, act_space = make_spaces(n, k, t, fa, ft)
-    policy = CGAttentionPolicy(obs_space, act_space, lambda _: 3e-4, width=width, n_blocks=n_blocks)
+    obs_space, act_space = real_spaces(shape)
+    policy = CGAttentionPolicy(
+        obs_space, act_space, lambda _: 3e-4, width=width, n_blocks=n_blocks, heads=heads
+    )
     gen = th.Generator().manual_seed(0)
     train: dict[tuple[str, int], float] = {}
     for batch in batches:
-        obs = random_batch(batch, n, k, t, fa, ft, gen)
+        obs = random_batch(batch, obs_space, gen)
         with th.no_grad():
             actions, _, old_log_prob = policy(obs)
         actions = actions.float()
@@ -127,7 +126,7 @@ def bench(
             train[(precision, batch)] = batch / time_calls(step, n_calls, repeats)
 
     rollout_batch = 256
-    obs = random_batch(rollout_batch, n, k, t, fa, ft, gen)
+    obs = random_batch(rollout_batch, obs_space, gen)
 
     def forward() -> None:
         with th.no_grad():
@@ -135,7 +134,7 @@ def bench(
 
     fwd = rollout_batch / time_calls(forward, 20, repeats)
     params = sum(p.numel() for p in policy.parameters())
-    return Row(shape, width, n_blocks, params, train, fwd)
+    return Row(shape, heads, width, n_blocks, params, train, fwd)
 
 
 def main() -> None:
@@ -145,6 +144,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5, help="timed repeats per cell (median is shown)")
     parser.add_argument("--no-bf16", action="store_true", help="skip the bf16 autocast columns")
     parser.add_argument("--shapes", nargs="+", default=list(SHAPES), choices=list(SHAPES))
+    parser.add_argument("--heads", nargs="+", default=["autoregressive"], choices=["autoregressive", "independent"],
+                        help="action heads to time (both: the A/B of the head designs)")
     args = parser.parse_args()
 
     th.set_num_threads(args.threads)
@@ -153,7 +154,7 @@ def main() -> None:
     batches = [512, 2048]
     precisions = ["fp32"] if args.no_bf16 else ["fp32", "bf16"]
 
-    header = ["shape", "width", "blocks", "params"]
+    header = ["shape", "heads", "width", "blocks", "params"]
     header += [f"{p} mb{b}" for p in precisions for b in batches] + ["rollout B256"]
     print(
         f"torch {th.__version__}, {th.get_num_threads()} thread(s), samples/s (median of {repeats}); "
@@ -164,11 +165,17 @@ def main() -> None:
     for shape in args.shapes:
         for n_blocks in blocks:
             for width in widths:
-                row = bench(shape, width, n_blocks, batches, precisions, repeats)
-                cells = [row.shape, str(row.width), str(row.n_blocks), f"{row.params:,}"]
-                cells += [f"{row.train[(p, b)]:,.0f}" for p in precisions for b in batches]
-                cells.append(f"{row.forward:,.0f}")
-                print("| " + " | ".join(cells) + " |", flush=True)
+                for heads in args.heads:
+                    row = bench(shape, heads, width, n_blocks, batches, precisions, repeats)
+                    print_row(row, precisions, batches)
+
+
+def print_row(row: Row, precisions: list[str], batches: list[int]) -> None:
+    """One Markdown table row."""
+    cells = [row.shape, row.heads, str(row.width), str(row.n_blocks), f"{row.params:,}"]
+    cells += [f"{row.train[(p, b)]:,.0f}" for p in precisions for b in batches]
+    cells.append(f"{row.forward:,.0f}")
+    print("| " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -20,14 +20,21 @@ Observation (``Dict``, float32, one controller per slot):
 
 | key | shape | content |
 |---|---|---|
-| ``agents`` | (N, Fa) | agent features (``cg_agent.targets``) |
-| ``targets`` | (T, Ft) | target features |
-| ``agent_cluster`` | (N, K) | one-hot: agent -> cluster |
+| ``agents`` | (N, Fa + 1) | agent features (``cg_agent.targets``), then: is it its cluster's FIFO head |
+| ``targets`` | (T, Ft + 2) | target features, then: clusters designated to it / K, active agents serving it / N |
+| ``clusters`` | (K, 2) | active members / N; is it its target's FIFO cluster |
+| ``agent_cluster`` | (N, K) | one-hot: agent -> cluster (a destroyed agent's row is zero) |
 | ``cluster_target`` | (K, T) | one-hot: cluster -> target |
 | ``time`` | (1,) | env time fraction t / max_cycles |
 
+A cluster's FIFO head is the agent the next move out of it takes (its longest-resident active member); a
+target's FIFO cluster is the cluster the next move away from it takes (designated to it longest ago).
+An agent the env destroys (an HCT worker whose cargo was delivered) leaves the graph at the next decision
+(``CooperationGraph.retire_agents``): it is no cluster's member, is not counted and can never be moved, so a
+move out of a cluster whose remaining members are all destroyed is an invalid source like an empty cluster.
+
 Action: ``MultiDiscrete([K, K, T, T])`` = ``[ac_src, ac_dst, cd_src, cd_dst]`` (paper order). Invalid
-sources (an empty cluster, a target no cluster serves) are no-ops here; the policy masks them.
+sources (a cluster with no active member, a target no cluster serves) are no-ops here; the policy masks them.
 """
 
 from __future__ import annotations
@@ -45,9 +52,9 @@ from cg_envs import get_entry
 from cg_envs.core.batched import check_positive_int
 from cg_envs.core.kinematics import unit
 
-# reference TSD schedule and graph size per env (DESIGN.md section 6); AII's K = n_invaders is our choice
+# the reference TSD schedule per env and the paper's K = 6 in both experiments
 ENV_DEFAULTS = {
-    "aii": dict(n_clusters=5, t_deg=5, head_start_steps=1, head_start_moves=15),
+    "aii": dict(n_clusters=6, t_deg=5, head_start_steps=1, head_start_moves=15),
     "hct": dict(n_clusters=6, t_deg=25, head_start_steps=4, head_start_moves=3),
 }
 
@@ -61,7 +68,7 @@ class CGConfig:
     env_kwargs: dict = field(default_factory=dict)
     """Keyword arguments of the benchmark (its config fields)."""
     n_clusters: int | None = None
-    """Clusters K (AII 5 = one per invader, our choice; HCT 6, the paper's best)."""
+    """Clusters K (the paper: 6 in both experiments)."""
     t_deg: int | None = None
     """Env steps between decisions after the head start (AII 5, HCT 25, reference); 1 disables TSD."""
     head_start_steps: int | None = None
@@ -144,8 +151,9 @@ class CGCore:
         N, K, T = self.n_agents, self.n_clusters, self.n_targets
         self.observation_space = gymnasium.spaces.Dict(
             {
-                "agents": gymnasium.spaces.Box(-np.inf, np.inf, (N, self.targets.agent_dim), np.float32),
-                "targets": gymnasium.spaces.Box(-np.inf, np.inf, (T, self.targets.target_dim), np.float32),
+                "agents": gymnasium.spaces.Box(-np.inf, np.inf, (N, self.targets.agent_dim + 1), np.float32),
+                "targets": gymnasium.spaces.Box(-np.inf, np.inf, (T, self.targets.target_dim + 2), np.float32),
+                "clusters": gymnasium.spaces.Box(0.0, 1.0, (K, 2), np.float32),
                 "agent_cluster": gymnasium.spaces.Box(0.0, 1.0, (N, K), np.float32),
                 "cluster_target": gymnasium.spaces.Box(0.0, 1.0, (K, T), np.float32),
                 "time": gymnasium.spaces.Box(0.0, 1.0, (1,), np.float32),
@@ -175,11 +183,26 @@ class CGCore:
         """
         sim = self.sim if slots is None else self.sim.subset(slots)
         rows = slice(None) if slots is None else slots
+        graph, N, K = self.graph, self.n_agents, self.n_clusters
+        agent_cluster = graph.agent_onehot()[rows]  # (S, N, K)
+        cluster_target = graph.cluster_onehot()[rows]  # (S, K, T)
+        S = agent_cluster.shape[0]
+        size = agent_cluster.sum(axis=1)  # (S, K) active members
+        # FIFO heads as flags; index N (agents) / K (clusters) is a dump column for "no head"
+        fifo_a, fifo_c = graph.fifo_agents()[rows], graph.fifo_clusters()[rows]
+        agent_head = np.zeros((S, N + 1), dtype=np.float32)
+        agent_head[np.arange(S)[:, None], np.where(fifo_a >= 0, fifo_a, N)] = 1.0
+        cluster_head = np.zeros((S, K + 1), dtype=np.float32)
+        cluster_head[np.arange(S)[:, None], np.where(fifo_c >= 0, fifo_c, K)] = 1.0
+        target_load = np.stack(
+            [cluster_target.sum(axis=1) / K, np.einsum("sk,skt->st", size, cluster_target) / N], axis=-1
+        )
         return {
-            "agents": self.targets.agent_features(sim),
-            "targets": self.targets.target_features(sim),
-            "agent_cluster": self.graph.agent_onehot()[rows],
-            "cluster_target": self.graph.cluster_onehot()[rows],
+            "agents": np.concatenate([self.targets.agent_features(sim), agent_head[:, :N, None]], axis=-1),
+            "targets": np.concatenate([self.targets.target_features(sim), target_load.astype(np.float32)], axis=-1),
+            "clusters": np.stack([size / N, cluster_head[:, :K]], axis=-1).astype(np.float32),
+            "agent_cluster": agent_cluster,
+            "cluster_target": cluster_target,
             "time": (sim.t / sim.max_cycles).astype(np.float32)[:, None],
         }
 
@@ -277,5 +300,6 @@ class CGCore:
             success[idx] |= result.success
         if sub is not None:
             self.sim.write_back(sub, sub_slots)
+        self.graph.retire_agents(~self.sim.alive)  # destroyed agents leave the graph (module docstring)
         self.moves_done[need > 0] = 0
         return reward, ended, success

@@ -18,6 +18,11 @@ Adjustment action ``mu = [ac_src, ac_dst, cd_src, cd_dst]`` (one row per slot, p
 
 Both halves of one row are applied in the same call and are independent of each other.
 
+Retired agents. An agent destroyed by its env (an HCT worker whose cargo was delivered) leaves the graph for
+the rest of the episode with :meth:`retire_agents`: it is no longer a member of any cluster (not counted by
+:meth:`counts`, zero row in :meth:`agent_onehot`, never taken by a move, refused by :meth:`assign_agent`).
+``cluster_of`` keeps its last cluster, for drawing. :meth:`reset` brings every agent back.
+
 FIFO and stamps. "Longest-resident" is decided by stamps, not by queues: ``joined_at[b, i]`` is when agent
 ``i`` joined its current cluster and ``designated_at[b, k]`` is when cluster ``k`` was designated to its
 current target. The mover is the member with the smallest stamp (an argmin over a masked stamp array).
@@ -116,6 +121,7 @@ class CooperationGraph:
         joined_at: ``(B, N)`` int64, read-only view: stamp of when each agent joined its cluster.
         designated_at: ``(B, K)`` int64, read-only view: stamp of when each cluster got its target.
         clock: ``(B,)`` int64, read-only view: the next stamp of each slot.
+        active: ``(B, N)`` bool, read-only view: the agent is a member of the graph (not retired).
         init_cluster_of: ``(N,)`` int64, read-only: the initial agent -> cluster graph.
         init_target_of: ``(K,)`` int64, read-only: the initial cluster -> target graph.
     """
@@ -134,6 +140,7 @@ class CooperationGraph:
         self._joined_at = np.empty((B, N), dtype=np.int64)
         self._designated_at = np.empty((B, K), dtype=np.int64)
         self._clock = np.empty(B, dtype=np.int64)
+        self._active = np.ones((B, N), dtype=bool)
         self._rows = np.arange(B)
         self._mu_upper = np.array([K, K, T, T], dtype=np.int64)
         self.reset()
@@ -164,6 +171,11 @@ class CooperationGraph:
     def clock(self) -> np.ndarray:
         """``(B,)`` int64: the stamp the next change in each slot will get (read-only view)."""
         return _read_only(self._clock)
+
+    @property
+    def active(self) -> np.ndarray:
+        """``(B, N)`` bool: the agent is a member of the graph (False once retired; read-only view)."""
+        return _read_only(self._active)
 
     @property
     def init_cluster_of(self) -> np.ndarray:
@@ -263,6 +275,24 @@ class CooperationGraph:
         self._joined_at[index] = np.arange(self.n_agents)
         self._designated_at[index] = np.arange(self.n_clusters)
         self._clock[index] = max(self.n_agents, self.n_clusters)
+        self._active[index] = True
+
+    def retire_agents(self, retired: np.ndarray) -> None:
+        """Take agents out of the graph for the rest of their episode (destroyed by the env).
+
+        Args:
+            retired: ``(B, N)`` bool, True for every agent to retire (already retired ones may be included).
+
+        Raises:
+            ValueError: on a wrong shape or dtype (nothing is changed).
+        """
+        arr = np.asarray(retired)
+        if arr.dtype != bool or arr.shape != (self.n_envs, self.n_agents):
+            raise ValueError(
+                f"retired must be a bool array of shape ({self.n_envs}, {self.n_agents}), "
+                f"got {arr.dtype} {arr.shape}"
+            )
+        self._active &= ~arr
 
     # ------------------------------------------------------------------ adjustment action
 
@@ -306,7 +336,7 @@ class CooperationGraph:
         stamp = self._clock
 
         # ACG half: the member of ac_src with the smallest joined_at moves to ac_dst
-        member = self._cluster_of == ac_src[:, None]  # (B, N)
+        member = (self._cluster_of == ac_src[:, None]) & self._active  # (B, N), retired agents never move
         agent_moves = (ac_src != ac_dst) & member.any(axis=1)
         oldest_agent = np.where(member, self._joined_at, _NEVER).argmin(axis=1)
         b, agent = self._rows[agent_moves], oldest_agent[agent_moves]
@@ -334,13 +364,34 @@ class CooperationGraph:
         """
         K = self.n_clusters
         flat = (self._rows[:, None] * K + self._cluster_of).ravel()
-        return np.bincount(flat, minlength=self.n_envs * K).reshape(self.n_envs, K)
+        weights = self._active.ravel().astype(np.float64)
+        return np.bincount(flat, weights, minlength=self.n_envs * K).reshape(self.n_envs, K).astype(np.int64)
+
+    def fifo_agents(self) -> np.ndarray:
+        """The agent the next move out of each cluster takes (its longest-resident active member).
+
+        Returns:
+            ``(B, K)`` int64 agent index, ``-1`` for a cluster with no active member.
+        """
+        member = (self._cluster_of[:, None, :] == np.arange(self.n_clusters)[:, None]) & self._active[:, None, :]
+        head = np.where(member, self._joined_at[:, None, :], _NEVER).argmin(axis=2)  # (B, K)
+        return np.where(member.any(axis=2), head, -1)
+
+    def fifo_clusters(self) -> np.ndarray:
+        """The cluster the next move away from each target takes (designated to it longest ago).
+
+        Returns:
+            ``(B, T)`` int64 cluster index, ``-1`` for a target no cluster is designated to.
+        """
+        on = self._target_of[:, None, :] == np.arange(self.n_targets)[:, None]  # (B, T, K)
+        head = np.where(on, self._designated_at[:, None, :], _NEVER).argmin(axis=2)
+        return np.where(on.any(axis=2), head, -1)
 
     def valid_sources(self) -> tuple[np.ndarray, np.ndarray]:
         """Which sources a move can take from (a move from any other source is a no-op).
 
         Returns:
-            ``(cluster_ok, target_ok)``: ``(B, K)`` bool, cluster has at least one member; ``(B, T)`` bool,
+            ``(cluster_ok, target_ok)``: ``(B, K)`` bool, cluster has at least one active member; ``(B, T)`` bool,
             at least one cluster is designated to the target.
         """
         T = self.n_targets
@@ -352,9 +403,11 @@ class CooperationGraph:
         """Agent -> cluster graph as one-hot rows.
 
         Returns:
-            ``(B, N, K)`` float32, ``[b, i, k] = 1`` iff agent ``i`` is in cluster ``k``.
+            ``(B, N, K)`` float32, ``[b, i, k] = 1`` iff agent ``i`` is an active member of cluster ``k``
+            (a retired agent's row is all zero).
         """
-        return (self._cluster_of[:, :, None] == np.arange(self.n_clusters)).astype(np.float32)
+        onehot = self._cluster_of[:, :, None] == np.arange(self.n_clusters)
+        return (onehot & self._active[:, :, None]).astype(np.float32)
 
     def cluster_onehot(self) -> np.ndarray:
         """Cluster -> target graph as one-hot rows.
@@ -378,11 +431,13 @@ class CooperationGraph:
             cluster: cluster in ``[0, K)``.
 
         Raises:
-            ValueError: on a non-integer or out-of-range argument (nothing is changed).
+            ValueError: on a non-integer or out-of-range argument, or a retired agent (nothing is changed).
         """
         b = _check_index("b", b, self.n_envs)
         agent = _check_index("agent", agent, self.n_agents)
         cluster = _check_index("cluster", cluster, self.n_clusters)
+        if not self._active[b, agent]:
+            raise ValueError(f"agent {agent} of slot {b} was destroyed this episode and cannot be reassigned")
         self._cluster_of[b, agent] = cluster
         self._joined_at[b, agent] = self._clock[b]
         self._clock[b] += 1

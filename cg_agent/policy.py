@@ -6,8 +6,9 @@ The controller sees the whole graph and picks one adjustment ``mu = [ac_src, ac_
 ==================  ==========  =========================================
 key                 shape       meaning
 ==================  ==========  =========================================
-``agents``          (N, Fa)     per-agent features
+``agents``          (N, Fa)     per-agent features; the last column flags the FIFO head of its cluster
 ``targets``         (T, Ft)     per-target features
+``clusters``        (K, Fc)     per-cluster features; column 1 flags the FIFO cluster of its target
 ``agent_cluster``   (N, K)      one-hot: agent -> cluster
 ``cluster_target``  (K, T)      one-hot: cluster -> target
 ``time``            (1,)        episode time fraction
@@ -16,16 +17,27 @@ key                 shape       meaning
 Network (``d = width``):
 
 1. Three token encoders (two-layer MLPs). Agents: features + one-hot agent id + one-hot cluster. Targets:
-   features + one-hot target id + multi-hot of the clusters designated to it. Clusters: one-hot cluster id +
-   multi-hot of its members + one-hot of its target. A one-hot id fed to the first ``Linear`` adds one column
-   of its weight, so it is implemented as a learned per-token bias of that layer (the same function, without
-   the matmul over an identity block).
+   features + one-hot target id + multi-hot of the clusters designated to it. Clusters: features + one-hot
+   cluster id + multi-hot of its members + one-hot of its target. A one-hot id fed to the first ``Linear``
+   adds one column of its weight, so it is implemented as a learned per-token bias of that layer (the same
+   function, without the matmul over an identity block).
 2. ``n_blocks`` extraction modules: cluster tokens attend to the agent tokens and to the target tokens; the
    two contexts are merged with the cluster tokens by concat + MLP, added residually.
-3. Read-out: per-cluster scores (``ac_src``, ``ac_dst``) from the cluster tokens plus a pooled context
-   (mean cluster token and the time); target tokens attend to the cluster tokens, and per-target scores
-   (``cd_src``, ``cd_dst``) come from the target token, that read-out and the pooled context. Every logit is
-   a score of one cluster or one target, so the heads are permutation-aware by construction.
+3. Read-out. Cluster tokens plus a pooled context (mean cluster token and the time) give per-cluster
+   hidden states; target tokens attend to the cluster tokens and, with the context, give per-target hidden
+   states. Every logit is a score of one cluster or one target, so the heads are permutation-aware.
+   Two kinds of heads (``heads``):
+
+   * ``"autoregressive"`` (default, :mod:`cg_agent.adjustment_distribution`): each half chooses the
+     explicit no-op (a score of the context) or a source (a score of each cluster / target), then the
+     destination *given the source*: a bilinear score between a query made from the source and a key of
+     every candidate. The source's query carries what the move will take: for ACG the source cluster plus
+     the token of its FIFO-head agent (the agent that moves), for CDG the source target plus the token of
+     its FIFO cluster (the cluster that moves). The full ``(S, S)`` table of conditional destination
+     logits is computed at once (S <= 15), so log-probabilities and the entropy are exact.
+   * ``"independent"`` (the first implementation, kept for A/B runs): four independent categoricals
+     ``[ac_src, ac_dst, cd_src, cd_dst]``; the destination scorer never sees the sampled source and the
+     no-op is ``src == dst``.
 4. A separate value head on the mean cluster token, the mean target token and the time.
 
 The trunk is shared by actor and critic. SB3's features extractor (a parameter-free ``FlattenExtractor``
@@ -38,11 +50,12 @@ queries, or to the keys where they are fewer (targets reading clusters), which i
 Each attention adds a learned scalar bonus (initially 1) to the scores of graph edges (cluster <-> member
 agent, cluster <-> designated target), so a cluster finds its own members and target from the start.
 
-Invalid moves are **masked, not penalised**: a move out of an empty cluster (``ac_src`` with no member) or
-out of a target no cluster is designated to (``cd_src`` with no cluster) would be a no-op, so its logit is
-set to ``MASKED_LOGIT`` and it is never sampled nor chosen by ``predict(deterministic=True)``. A penalty
-would instead spend reward signal on teaching the rule. Destinations are not masked: ``src == dst`` is the
-explicit no-op move.
+Invalid moves are **masked, not penalised**: a move out of a cluster with no active member (``ac_src``;
+destroyed agents are not members) or out of a target no cluster is designated to (``cd_src``) would be a
+no-op, so its logit is set to ``MASKED_LOGIT`` and it is never sampled nor chosen by
+``predict(deterministic=True)``. A penalty (the reference's 0.1) would instead spend reward signal on
+teaching the rule. With autoregressive heads a destination equal to the source is masked too (the no-op is
+its own choice); with independent heads ``src == dst`` is the no-op.
 
 Measured speed, samples/s (train step = ``evaluate_actions`` + dual-clip PPO loss + backward + grad clip +
 Adam step at minibatch ``mb``; rollout = ``policy(obs)`` under ``no_grad`` at a batch of 256). Made with
@@ -81,16 +94,17 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.distributions import MultiCategoricalDistribution
+from stable_baselines3.common.distributions import Distribution, MultiCategoricalDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-#: Logit given to invalid sources. Finite (not ``-inf``) so that log-probabilities, entropies and
-#: ratios stay finite even for a row in which every source is invalid (it then becomes uniform).
-MASKED_LOGIT = -1e9
+from cg_agent.adjustment_distribution import MASKED_LOGIT, AdjustmentDistribution
 
-OBS_KEYS = ("agents", "targets", "agent_cluster", "cluster_target", "time")
+OBS_KEYS = ("agents", "targets", "clusters", "agent_cluster", "cluster_target", "time")
+
+HEADS = ("autoregressive", "independent")
+"""The two action-head designs (module docstring, item 3)."""
 
 
 class _TokenEncoder(nn.Module):
@@ -202,8 +216,10 @@ class CGAttentionPolicy(ActorCriticPolicy):
         width: token width ``d`` of every encoder, attention and head.
         n_blocks: number of extraction modules (``h`` in the paper), >= 1.
         activation_fn: activation class used in every MLP.
-        token_ids: learned per-token id embeddings in the three encoders (DESIGN.md); ``False`` makes the
+        token_ids: learned per-token id embeddings in the three encoders; ``False`` makes the
             encoders permutation-equivariant over agents, clusters and targets.
+        heads: ``"autoregressive"`` (destination conditioned on the sampled source, explicit no-op) or
+            ``"independent"`` (four independent categoricals); see the module docstring.
         ortho_init: orthogonal initialisation as in SB3 (gain sqrt(2) for hidden layers, 0.01 for the
             action scores, 1 for the value output).
         use_sde: must be False (passed by SB3's on-policy algorithms; gSDE does not apply to categorical
@@ -226,6 +242,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         n_blocks: int = 1,
         activation_fn: type[nn.Module] = nn.ReLU,
         token_ids: bool = True,
+        heads: str = "autoregressive",
         ortho_init: bool = True,
         use_sde: bool = False,
         normalize_images: bool = True,
@@ -238,9 +255,11 @@ class CGAttentionPolicy(ActorCriticPolicy):
             raise ValueError(f"width must be >= 1, got {width}")
         if int(n_blocks) < 1:
             raise ValueError(f"n_blocks must be >= 1, got {n_blocks}")
-        self.n_agents, self.n_clusters, self.n_targets, self.agent_dim, self.target_dim = _graph_sizes(
-            observation_space, action_space
-        )
+        if heads not in HEADS:
+            raise ValueError(f"heads must be one of {list(HEADS)}, got {heads!r}")
+        self.heads = heads
+        (self.n_agents, self.n_clusters, self.n_targets, self.agent_dim, self.target_dim,
+         self.cluster_dim) = _graph_sizes(observation_space, action_space)
         self.width = int(width)
         self.n_blocks = int(n_blocks)
         self.token_ids = bool(token_ids)
@@ -260,14 +279,15 @@ class CGAttentionPolicy(ActorCriticPolicy):
     def _build(self, lr_schedule: Schedule) -> None:
         """Create the networks and the optimizer (replaces SB3's MLP extractor and flat action net)."""
         n, k, t, d, act = self.n_agents, self.n_clusters, self.n_targets, self.width, self.activation_fn
-        assert isinstance(self.action_dist, MultiCategoricalDistribution)
+        assert isinstance(self.action_dist, MultiCategoricalDistribution)  # SB3's, replaced below if autoregressive
         # encoders
         ids = self.token_ids
-        if ids:  # DESIGN.md: ids, one-hot cluster, multi-hot clusters, multi-hot members + one-hot target
-            agent_in, target_in, cluster_in = self.agent_dim + k, self.target_dim + k, n + t
+        fc = self.cluster_dim
+        if ids:  # ids, one-hot cluster, multi-hot clusters, multi-hot members + one-hot target
+            agent_in, target_in, cluster_in = self.agent_dim + k, self.target_dim + k, fc + n + t
         else:  # the same information by content, so relabelling agents, clusters or targets changes nothing
             fa, ft = self.agent_dim, self.target_dim
-            agent_in, target_in, cluster_in = fa + 1, ft + 2, 1 + fa + ft
+            agent_in, target_in, cluster_in = fa + 1, ft + 2, fc + 1 + fa + ft
         self.agent_encoder = _TokenEncoder(agent_in, n, d, act, ids)
         self.target_encoder = _TokenEncoder(target_in, t, d, act, ids)
         self.cluster_encoder = _TokenEncoder(cluster_in, k, d, act, ids)
@@ -280,14 +300,21 @@ class CGAttentionPolicy(ActorCriticPolicy):
         self.target_readout = _EdgeAttention(d)
         self.target_hidden = nn.Sequential(nn.Linear(d, d), act())
         self.target_scores = nn.Linear(d, 2)
+        score_layers = [self.cluster_scores, self.target_scores]
+        if self.heads == "autoregressive":
+            self.action_dist = AdjustmentDistribution(k, t)
+            self.noop_scores = nn.Linear(d, 2)  # [ACG no-op, CDG no-op] from the context
+            self.ac_query, self.ac_key = nn.Linear(d, d), nn.Linear(d, d)
+            self.cd_query, self.cd_key = nn.Linear(d, d), nn.Linear(d, d)
+            score_layers += [self.noop_scores, self.ac_query, self.cd_query]
         # value head
         self.value_hidden = nn.Sequential(nn.Linear(2 * d + 1, d), act())
         self.value_net = nn.Linear(d, 1)
 
         if self.ortho_init:
             self.apply(lambda m: self.init_weights(m, gain=math.sqrt(2)))
-            self.cluster_scores.apply(lambda m: self.init_weights(m, gain=0.01))
-            self.target_scores.apply(lambda m: self.init_weights(m, gain=0.01))
+            for layer in score_layers:  # near-uniform initial choices
+                layer.apply(lambda m: self.init_weights(m, gain=0.01))
             self.value_net.apply(lambda m: self.init_weights(m, gain=1.0))
 
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
@@ -306,7 +333,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
             "features_extractor_kwargs",
         ):
             data.pop(unused, None)
-        data.update(width=self.width, n_blocks=self.n_blocks, token_ids=self.token_ids)
+        data.update(width=self.width, n_blocks=self.n_blocks, token_ids=self.token_ids, heads=self.heads)
         return data
 
     # ------------------------------------------------------------------ network
@@ -317,7 +344,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
             obs: dict of (B, ...) tensors with the keys of ``OBS_KEYS``.
 
         Returns:
-            clusters (B, K, d), targets (B, T, d), time (B, 1) and the float observation dict.
+            clusters (B, K, d), targets (B, T, d), time (B, 1) and the float observation dict (with the
+            encoded agent tokens (B, N, d) added under ``"agent_tokens"``).
         """
         x = {key: obs[key].float() for key in OBS_KEYS}  # type: ignore[index]
         agent_cluster, cluster_target = x["agent_cluster"], x["cluster_target"]
@@ -326,7 +354,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         if self.token_ids:
             agents = self.agent_encoder(th.cat([x["agents"], agent_cluster], dim=-1))
             targets = self.target_encoder(th.cat([x["targets"], clusters_of_target], dim=-1))
-            clusters = self.cluster_encoder(th.cat([members, cluster_target], dim=-1))
+            clusters = self.cluster_encoder(th.cat([x["clusters"], members, cluster_target], dim=-1))
         else:
             # content instead of indices: sizes, loads, mean member features, the designated target's features
             size = members.sum(-1, keepdim=True)  # (B, K, 1)
@@ -336,37 +364,88 @@ class CGAttentionPolicy(ActorCriticPolicy):
             member_mean = members @ x["agents"] / size.clamp(min=1.0)  # (B, K, Fa)
             agents = self.agent_encoder(th.cat([x["agents"], own_size], dim=-1))
             targets = self.target_encoder(th.cat([x["targets"], load], dim=-1))
-            clusters = self.cluster_encoder(th.cat([size / n, member_mean, cluster_target @ x["targets"]], dim=-1))
+            clusters = self.cluster_encoder(
+                th.cat([x["clusters"], size / n, member_mean, cluster_target @ x["targets"]], dim=-1)
+            )
         for block in self.blocks:
             clusters = block(clusters, agents, targets, members, cluster_target)
+        x["agent_tokens"] = agents
         return clusters, targets, x["time"], x
+
+    def _readout(
+        self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor, x: dict[str, th.Tensor]
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Context (B, d), per-cluster hidden states (B, K, d) and per-target hidden states (B, T, d)."""
+        context = self.context(th.cat([clusters.mean(dim=1), time], dim=-1))
+        c_hidden = self.cluster_hidden(clusters + context.unsqueeze(1))
+        readout = self.target_readout(targets, clusters, x["cluster_target"].transpose(1, 2))
+        t_hidden = self.target_hidden(targets + readout) + context.unsqueeze(1)
+        return context, c_hidden, t_hidden
+
+    def _source_masks(self, x: dict[str, th.Tensor]) -> tuple[th.Tensor, th.Tensor]:
+        """Valid sources: (B, K) clusters with an active member, (B, T) targets with a designated cluster."""
+        return x["agent_cluster"].sum(dim=1) > 0.5, x["cluster_target"].sum(dim=1) > 0.5
 
     def _masked_logits(
         self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor, x: dict[str, th.Tensor]
     ) -> th.Tensor:
-        """Per-cluster and per-target scores, invalid sources masked.
+        """Independent heads: per-cluster and per-target scores, invalid sources masked.
 
         Returns:
             (B, 2K + 2T) logits in action order ``[ac_src (K), ac_dst (K), cd_src (T), cd_dst (T)]``.
         """
-        context = self.context(th.cat([clusters.mean(dim=1), time], dim=-1))  # (B, d)
-        c_scores = self.cluster_scores(self.cluster_hidden(clusters + context.unsqueeze(1))).float()
-        readout = self.target_readout(targets, clusters, x["cluster_target"].transpose(1, 2))
-        t_hidden = self.target_hidden(targets + readout) + context.unsqueeze(1)
+        _, c_hidden, t_hidden = self._readout(clusters, targets, time, x)
+        c_scores = self.cluster_scores(c_hidden).float()  # (B, K, 2)
         t_scores = self.target_scores(t_hidden).float()  # (B, T, 2)
-        nonempty = x["agent_cluster"].sum(dim=1) > 0.5  # (B, K)
-        designated = x["cluster_target"].sum(dim=1) > 0.5  # (B, T)
+        nonempty, designated = self._source_masks(x)
         ac_src = c_scores[..., 0].masked_fill(~nonempty, MASKED_LOGIT)
         cd_src = t_scores[..., 0].masked_fill(~designated, MASKED_LOGIT)
         return th.cat([ac_src, c_scores[..., 1], cd_src, t_scores[..., 1]], dim=1)
+
+    def _autoregressive_logits(
+        self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor, x: dict[str, th.Tensor]
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor, th.Tensor]:
+        """Autoregressive heads: source-or-no-op logits and conditional destination tables per half.
+
+        Returns:
+            ``ac_src`` (B, K + 1), ``ac_dst`` (B, K, K), ``cd_src`` (B, T + 1), ``cd_dst`` (B, T, T) (see
+            :meth:`cg_agent.adjustment_distribution.AdjustmentDistribution.proba_distribution`).
+        """
+        context, c_hidden, t_hidden = self._readout(clusters, targets, time, x)
+        noop = self.noop_scores(context).float()  # (B, 2)
+        c_scores = self.cluster_scores(c_hidden)[..., 0].float()
+        t_scores = self.target_scores(t_hidden)[..., 0].float()
+        nonempty, designated = self._source_masks(x)
+        ac_src = th.cat([c_scores.masked_fill(~nonempty, MASKED_LOGIT), noop[:, :1]], dim=1)
+        cd_src = th.cat([t_scores.masked_fill(~designated, MASKED_LOGIT), noop[:, 1:]], dim=1)
+        # what a move takes: the FIFO-head agent of each cluster, the FIFO cluster of each target
+        head_agent = x["agent_cluster"].transpose(1, 2) * x["agents"][:, None, :, -1]  # (B, K, N)
+        head_cluster = x["cluster_target"].transpose(1, 2) * x["clusters"][:, None, :, 1]  # (B, T, K)
+        ac_query = self.ac_query(c_hidden + head_agent @ x["agent_tokens"])  # (B, K, d)
+        cd_query = self.cd_query(t_hidden + head_cluster @ clusters)  # (B, T, d)
+        scale = 1.0 / math.sqrt(self.width)
+        ac_dst = th.bmm(ac_query, self.ac_key(c_hidden).transpose(1, 2)) * scale
+        cd_dst = th.bmm(cd_query, self.cd_key(t_hidden).transpose(1, 2)) * scale
+        # a destination's own score (its "dst" column) is the bias every source shares
+        ac_dst = ac_dst + self.cluster_scores(c_hidden)[..., 1].unsqueeze(1)
+        cd_dst = cd_dst + self.target_scores(t_hidden)[..., 1].unsqueeze(1)
+        return ac_src, ac_dst.float(), cd_src, cd_dst.float()
 
     def _value(self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor) -> th.Tensor:
         """Value head. Returns (B, 1)."""
         pooled = th.cat([clusters.mean(dim=1), targets.mean(dim=1), time], dim=-1)
         return self.value_net(self.value_hidden(pooled)).float()
 
+    def _distribution(
+        self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor, x: dict[str, th.Tensor]
+    ) -> Distribution:
+        """The action distribution of the configured heads."""
+        if self.heads == "autoregressive":
+            return self.action_dist.proba_distribution(*self._autoregressive_logits(clusters, targets, time, x))
+        return self.action_dist.proba_distribution(action_logits=self._masked_logits(clusters, targets, time, x))
+
     def action_logits(self, obs: PyTorchObs) -> th.Tensor:
-        """Masked logits of the four heads.
+        """Masked logits of the four independent heads (``heads="independent"`` only).
 
         Args:
             obs: dict of (B, ...) tensors.
@@ -374,7 +453,13 @@ class CGAttentionPolicy(ActorCriticPolicy):
         Returns:
             (B, 2K + 2T) logits ``[ac_src (K), ac_dst (K), cd_src (T), cd_dst (T)]``, invalid sources at
             ``MASKED_LOGIT``.
+
+        Raises:
+            ValueError: for autoregressive heads (their logits are a table per half; use
+                :meth:`get_distribution`).
         """
+        if self.heads != "independent":
+            raise ValueError("action_logits() exists for heads='independent'; use get_distribution()")
         clusters, targets, time, x = self._trunk(obs)
         return self._masked_logits(clusters, targets, time, x)
 
@@ -386,9 +471,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
             actions (B, 4) int64, values (B, 1), log_prob (B,).
         """
         clusters, targets, time, x = self._trunk(obs)
-        distribution = self.action_dist.proba_distribution(
-            action_logits=self._masked_logits(clusters, targets, time, x)
-        )
+        distribution = self._distribution(clusters, targets, time, x)
         actions = distribution.get_actions(deterministic=deterministic)
         log_prob = distribution.log_prob(actions)
         return actions.reshape((-1, *self.action_space.shape)), self._value(clusters, targets, time), log_prob
@@ -404,14 +487,13 @@ class CGAttentionPolicy(ActorCriticPolicy):
             values (B, 1), log_prob (B,), entropy (B,).
         """
         clusters, targets, time, x = self._trunk(obs)
-        distribution = self.action_dist.proba_distribution(
-            action_logits=self._masked_logits(clusters, targets, time, x)
-        )
+        distribution = self._distribution(clusters, targets, time, x)
         return self._value(clusters, targets, time), distribution.log_prob(actions), distribution.entropy()
 
-    def get_distribution(self, obs: PyTorchObs) -> MultiCategoricalDistribution:
-        """The action distribution (four independent categoricals over masked logits)."""
-        return self.action_dist.proba_distribution(action_logits=self.action_logits(obs))
+    def get_distribution(self, obs: PyTorchObs) -> Distribution:
+        """The action distribution (autoregressive halves, or four independent categoricals)."""
+        clusters, targets, time, x = self._trunk(obs)
+        return self._distribution(clusters, targets, time, x)
 
     def predict_values(self, obs: PyTorchObs) -> th.Tensor:
         """Values, (B, 1)."""
@@ -419,14 +501,15 @@ class CGAttentionPolicy(ActorCriticPolicy):
         return self._value(clusters, targets, time)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        """Actions (B, 4); ``deterministic=True`` is the per-head argmax of the masked logits."""
+        """Actions (B, 4); ``deterministic=True`` is the mode (each half's most probable outcome, or the
+        per-head argmax of the independent heads)."""
         return self.get_distribution(observation).get_actions(deterministic=deterministic)
 
 
 def _graph_sizes(
     observation_space: spaces.Space, action_space: spaces.Space
-) -> tuple[int, int, int, int, int]:
-    """Read ``(N, K, T, Fa, Ft)`` from the spaces and check that they are consistent.
+) -> tuple[int, int, int, int, int, int]:
+    """Read ``(N, K, T, Fa, Ft, Fc)`` from the spaces and check that they are consistent.
 
     Raises:
         ValueError: naming the first inconsistency.
@@ -439,7 +522,10 @@ def _graph_sizes(
     n, fa = observation_space["agents"].shape
     t, ft = observation_space["targets"].shape
     k = observation_space["agent_cluster"].shape[1]
-    expected = {"agent_cluster": (n, k), "cluster_target": (k, t), "time": (1,)}
+    fc = observation_space["clusters"].shape[1]
+    if fc < 2:
+        raise ValueError(f"observation 'clusters' needs >= 2 columns (size, FIFO flag), got {fc}")
+    expected = {"agent_cluster": (n, k), "cluster_target": (k, t), "time": (1,), "clusters": (k, fc)}
     for key, shape in expected.items():
         got = tuple(observation_space[key].shape)
         if got != shape:
@@ -447,4 +533,4 @@ def _graph_sizes(
     nvec = [k, k, t, t]
     if not isinstance(action_space, spaces.MultiDiscrete) or not np.array_equal(action_space.nvec, nvec):
         raise ValueError(f"action space must be MultiDiscrete([{k}, {k}, {t}, {t}]), got {action_space}")
-    return int(n), int(k), int(t), int(fa), int(ft)
+    return int(n), int(k), int(t), int(fa), int(ft), int(fc)

@@ -11,9 +11,13 @@ Features, float32, one row per agent / target:
 
 * AII agent: position (3), velocity (3). AII target: position (3), velocity (3), type one-hot
   (invader, landmark, gathering point), flag (invader: hunters holding it / 3; landmark: alive; else 0).
-* HCT agent: position (d), velocity (d), alive, attached. HCT target: position (d), velocity (d), type
-  one-hot (cargo, destination, gathering point), weight / N, seats still needed / N, moving, delivered
-  (a destination carries its cargo's four numbers, so the pair is visible).
+* HCT agent: position (d), velocity (d), alive, attached, one-hot of the cargo it is attached to (C; all
+  zero while free). HCT target: position (d), velocity (d), type one-hot (cargo, destination, gathering
+  point), weight / N, seats still needed / N, moving, delivered, then the vector from the cargo to its own
+  destination (d) and its length (1). A destination row carries its cargo's numbers (the same seven), so the
+  cargo -> destination pairing is visible from either side; a gathering point's are zero.
+
+``cg_agent.cg_core`` appends graph features (FIFO heads, member counts) to these rows.
 """
 
 from __future__ import annotations
@@ -76,8 +80,8 @@ class HCTTargets:
         self.n_targets = 2 * C + len(self.gather)
         self.names = [f"cargo_{c}" for c in range(C)] + [f"dest_{c}" for c in range(C)]
         self.names += [f"gather_{k}" for k in range(len(self.gather))]
-        self.agent_dim = 2 * cfg.dim + 2
-        self.target_dim = 2 * cfg.dim + 7
+        self.agent_dim = 2 * cfg.dim + 2 + C
+        self.target_dim = 3 * cfg.dim + 8
 
     def kinematics(self, sim) -> tuple[np.ndarray, np.ndarray]:
         """Target positions and velocities, each ``(B, T, d)`` float64."""
@@ -88,13 +92,14 @@ class HCTTargets:
         return pos, vel
 
     def agent_features(self, sim) -> np.ndarray:
-        """``(B, N, 2d + 2)`` float32: position, velocity, alive, attached."""
+        """``(B, N, 2d + 2 + C)`` float32: position, velocity, alive, attached, attached-cargo one-hot."""
+        cargo = sim.attached_to[..., None] == np.arange(sim.config.n_cargos)  # -1 (free) matches nothing
         return np.concatenate(
-            [sim.worker_pos, sim.worker_vel, sim.alive[..., None], (sim.attached_to >= 0)[..., None]], axis=-1
+            [sim.worker_pos, sim.worker_vel, sim.alive[..., None], (sim.attached_to >= 0)[..., None], cargo], axis=-1
         ).astype(np.float32)
 
     def target_features(self, sim) -> np.ndarray:
-        """``(B, T, 2d + 7)`` float32 (see the module docstring)."""
+        """``(B, T, 3d + 8)`` float32 (see the module docstring)."""
         C, N, d = sim.config.n_cargos, sim.config.n_workers, self.d
         pos, vel = self.kinematics(sim)
         out = np.zeros((sim.n_envs, self.n_targets, self.target_dim), dtype=np.float32)
@@ -105,8 +110,10 @@ class HCTTargets:
         cargo = np.stack(
             [sim.cargo_weight / N, (sim.cargo_weight - sim.cargo_count) / N, sim.moving, sim.cargo_delivered], axis=-1
         )
-        out[:, :C, 2 * d + 3 :] = cargo
-        out[:, C : 2 * C, 2 * d + 3 :] = cargo
+        to_dest = sim.dest_pos - sim.cargo_pos  # (B, C, d)
+        pair = np.concatenate([cargo, to_dest, np.linalg.norm(to_dest, axis=-1, keepdims=True)], axis=-1)
+        out[:, :C, 2 * d + 3 :] = pair
+        out[:, C : 2 * C, 2 * d + 3 :] = pair
         return out
 
 

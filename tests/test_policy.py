@@ -1,4 +1,7 @@
-"""CGAttentionPolicy: shapes, source masking, deterministic argmax, log-probs, gradients, save/load."""
+"""CGAttentionPolicy: shapes, source masking, deterministic argmax, log-probs, gradients, save/load.
+
+The tests of the independent heads run with ``heads="independent"``; the autoregressive heads are tested at
+the end of this file and, as a distribution, in ``test_adjustment_distribution.py``."""
 
 from __future__ import annotations
 
@@ -21,8 +24,9 @@ def make_spaces(n: int = N, k: int = K, t: int = T) -> tuple[spaces.Dict, spaces
     inf = np.inf
     obs_space = spaces.Dict(
         {
-            "agents": spaces.Box(-inf, inf, (n, FA), np.float32),
+            "agents": spaces.Box(-inf, inf, (n, FA + 1), np.float32),
             "targets": spaces.Box(-inf, inf, (t, FT), np.float32),
+            "clusters": spaces.Box(0, 1, (k, 2), np.float32),
             "agent_cluster": spaces.Box(0, 1, (n, k), np.float32),
             "cluster_target": spaces.Box(0, 1, (k, t), np.float32),
             "time": spaces.Box(0, 1, (1,), np.float32),
@@ -31,21 +35,28 @@ def make_spaces(n: int = N, k: int = K, t: int = T) -> tuple[spaces.Dict, spaces
     return obs_space, spaces.MultiDiscrete([k, k, t, t])
 
 
-def make_policy(**kwargs) -> CGAttentionPolicy:
+def make_policy(heads: str = "independent", **kwargs) -> CGAttentionPolicy:
     th.manual_seed(0)
     obs_space, act_space = make_spaces()
-    return CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, width=16, **kwargs)
+    return CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, width=16, heads=heads, **kwargs)
 
 
 def graph_batch(cluster_of: np.ndarray, target_of: np.ndarray, seed: int = 0) -> dict[str, th.Tensor]:
     """Observations for given graphs: cluster_of (B, N) ints in [0, K), target_of (B, K) ints in [0, T)."""
     gen = th.Generator().manual_seed(seed)
     batch = len(cluster_of)
+    agent_cluster = F.one_hot(th.as_tensor(cluster_of), K).float()
+    cluster_target = F.one_hot(th.as_tensor(target_of), T).float()
+    # FIFO flags as after a reset: the lowest index goes first
+    first = lambda onehot: (onehot.cumsum(dim=1) == 1) & (onehot > 0)  # noqa: E731
+    agent_head = first(agent_cluster).any(dim=2, keepdim=True).float()  # (B, N, 1)
+    cluster_head = first(cluster_target).any(dim=2).float()  # (B, K)
     return {
-        "agents": th.randn(batch, N, FA, generator=gen),
+        "agents": th.cat([th.randn(batch, N, FA, generator=gen), agent_head], dim=-1),
         "targets": th.randn(batch, T, FT, generator=gen),
-        "agent_cluster": F.one_hot(th.as_tensor(cluster_of), K).float(),
-        "cluster_target": F.one_hot(th.as_tensor(target_of), T).float(),
+        "clusters": th.stack([agent_cluster.sum(dim=1) / N, cluster_head], dim=-1),
+        "agent_cluster": agent_cluster,
+        "cluster_target": cluster_target,
         "time": th.rand(batch, 1, generator=gen),
     }
 
@@ -204,3 +215,87 @@ def test_without_token_ids_the_policy_is_permutation_equivariant_over_targets():
         assert th.allclose(cd_a[:, perm], cd_b, atol=1e-5) == equal
         assert th.allclose(va, vb, atol=1e-5) == equal
     assert "token_ids" in make_policy(token_ids=False)._get_constructor_parameters()
+
+
+# ---------------------------------------------------------------------------------- autoregressive heads
+
+
+def test_autoregressive_heads_sample_valid_moves_and_match_their_log_probs():
+    policy = make_policy("autoregressive")
+    obs = random_batch(3000, seed=7)  # cluster K-1 empty, target T-1 undesignated
+    with th.no_grad():
+        actions, _, sampled_log_prob = policy(obs)
+        _, log_prob, entropy = policy.evaluate_actions(obs, actions.float())
+    th.testing.assert_close(log_prob, sampled_log_prob)
+    assert th.isfinite(entropy).all() and (entropy > 0).all()
+    ac_noop = actions[:, 0] == actions[:, 1]
+    cd_noop = actions[:, 2] == actions[:, 3]
+    # a no-op is written (0, 0); a move never comes from an invalid source
+    assert (actions[ac_noop, 0] == 0).all() and (actions[cd_noop, 2] == 0).all()
+    assert (actions[~ac_noop, 0] != K - 1).all() and (actions[~cd_noop, 2] != T - 1).all()
+    # the untrained heads are near uniform: the no-op is one choice among (valid sources + 1)
+    n_ac = (obs["agent_cluster"].sum(dim=1) > 0).sum(dim=1)
+    n_cd = (obs["cluster_target"].sum(dim=1) > 0).sum(dim=1)
+    assert abs(ac_noop.float().mean() - (1.0 / (n_ac + 1)).mean()) < 0.03
+    assert abs(cd_noop.float().mean() - (1.0 / (n_cd + 1)).mean()) < 0.03
+    # destinations are free: empty clusters and undesignated targets are reached
+    assert (actions[~ac_noop, 1] == K - 1).any() and (actions[~cd_noop, 3] == T - 1).any()
+
+
+def test_autoregressive_destination_depends_on_what_the_source_move_takes():
+    """The destination scores given source s see s's mover: changing the token of cluster 1's FIFO-head agent
+    (agent 2) changes row 1 of the ACG destination table and no other row."""
+    policy = make_policy("autoregressive")
+    with th.no_grad():  # scale the query map up from its near-zero initialisation
+        policy.ac_query.weight.normal_(0.0, 1.0)
+    obs = graph_batch(np.array([[0, 0, 1, 1, 2, 2, 0]]), np.array([[0, 1, 2, 3]]))
+    with th.no_grad():
+        trunk = policy._trunk(obs)
+        table = policy._autoregressive_logits(*trunk)[1]
+        trunk[3]["agent_tokens"] = trunk[3]["agent_tokens"].clone()
+        trunk[3]["agent_tokens"][0, 2] += 1.0
+        changed = policy._autoregressive_logits(*trunk)[1]
+    moved = (table - changed).abs().amax(dim=-1)[0]  # (K,) per source row
+    assert moved[1] > 1e-3
+    assert th.equal(moved[[0, 2, 3]], th.zeros(3))
+    # and a different mover (agent 3 instead of agent 2 at the head of cluster 1) gives a different row
+    other = {key: value.clone() for key, value in obs.items()}
+    other["agents"][0, 2, -1], other["agents"][0, 3, -1] = 0.0, 1.0
+    with th.no_grad():
+        table_other = policy._autoregressive_logits(*policy._trunk(other))[1]
+    assert not th.allclose(table[0, 1], table_other[0, 1])
+
+
+def test_autoregressive_mode_predict_and_gradients():
+    policy = make_policy("autoregressive", n_blocks=2)
+    with th.no_grad():
+        for layer in (policy.cluster_scores, policy.target_scores, policy.noop_scores, policy.ac_query):
+            layer.weight.normal_(0.0, 1.0)
+    obs = random_batch(64, seed=8)
+    predicted, _ = policy.predict({key: value.numpy() for key, value in obs.items()}, deterministic=True)
+    with th.no_grad():
+        expected = policy.get_distribution(obs).mode()
+    np.testing.assert_array_equal(predicted, expected.numpy())
+    with th.no_grad():
+        actions, _, _ = policy(obs)
+    values, log_prob, entropy = policy.evaluate_actions(obs, actions.float())
+    (values.sum() + log_prob.sum() + entropy.sum()).backward()
+    for name, param in policy.named_parameters():
+        assert param.grad is not None and param.grad.abs().sum() > 0, f"no gradient reaches {name}"
+
+
+def test_autoregressive_save_load_and_bad_heads(tmp_path):
+    policy = make_policy("autoregressive")
+    path = tmp_path / "policy.pt"
+    policy.save(str(path))
+    loaded = CGAttentionPolicy.load(str(path))
+    assert loaded.heads == "autoregressive"
+    obs = random_batch(8, seed=9)
+    actions = th.zeros(8, 4)
+    with th.no_grad():
+        th.testing.assert_close(loaded.evaluate_actions(obs, actions)[1], policy.evaluate_actions(obs, actions)[1])
+    with pytest.raises(ValueError, match="action_logits"):
+        policy.action_logits(obs)
+    obs_space, act_space = make_spaces()
+    with pytest.raises(ValueError, match="heads"):
+        CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, heads="joint")

@@ -42,6 +42,7 @@ class FakeCGEnv(gym.Env):
             {
                 "agents": spaces.Box(-np.inf, np.inf, (n, 6), np.float32),
                 "targets": spaces.Box(-np.inf, np.inf, (t, 7), np.float32),
+                "clusters": spaces.Box(0, 1, (k, 2), np.float32),
                 "agent_cluster": spaces.Box(0, 1, (n, k), np.float32),
                 "cluster_target": spaces.Box(0, 1, (k, t), np.float32),
                 "time": spaces.Box(0, 1, (1,), np.float32),
@@ -52,11 +53,16 @@ class FakeCGEnv(gym.Env):
     def _obs(self) -> dict[str, np.ndarray]:
         rng = self.np_random
         eye_k, eye_t = np.eye(self.k, dtype=np.float32), np.eye(self.t, dtype=np.float32)
+        agent_cluster = eye_k[rng.integers(0, self.k - 1, self.n)]  # last cluster empty
+        cluster_target = eye_t[rng.integers(0, self.t - 1, self.k)]  # last target unused
+        agents = rng.normal(size=(self.n, 6)).astype(np.float32)
+        agents[:, -1] = (agent_cluster.cumsum(0) * agent_cluster == 1).any(1)
         self._obs_now = {
-            "agents": rng.normal(size=(self.n, 6)).astype(np.float32),
+            "agents": agents,  # last column: FIFO head of its cluster (lowest index)
             "targets": rng.normal(size=(self.t, 7)).astype(np.float32),
-            "agent_cluster": eye_k[rng.integers(0, self.k - 1, self.n)],  # last cluster empty
-            "cluster_target": eye_t[rng.integers(0, self.t - 1, self.k)],  # last target unused
+            "clusters": np.stack([agent_cluster.sum(0) / self.n, rng.integers(0, 2, self.k)], 1).astype(np.float32),
+            "agent_cluster": agent_cluster,
+            "cluster_target": cluster_target,
             "time": np.array([self._step / self.horizon], np.float32),
         }
         return self._obs_now
@@ -67,9 +73,11 @@ class FakeCGEnv(gym.Env):
         return self._obs(), {}
 
     def step(self, action):
-        ac_src, ac_dst, cd_src, _ = (int(a) for a in action)
-        assert self._obs_now["agent_cluster"][:, ac_src].sum() > 0, "empty source cluster was chosen"
-        assert self._obs_now["cluster_target"][:, cd_src].sum() > 0, "source target without cluster chosen"
+        ac_src, ac_dst, cd_src, cd_dst = (int(a) for a in action)
+        if ac_src != ac_dst:  # src == dst is the no-op, valid whatever the source
+            assert self._obs_now["agent_cluster"][:, ac_src].sum() > 0, "empty source cluster was chosen"
+        if cd_src != cd_dst:
+            assert self._obs_now["cluster_target"][:, cd_src].sum() > 0, "source target without cluster chosen"
         self._step += 1
         return self._obs(), float(ac_dst == 0), self._step >= self.horizon, False, {}
 
