@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
-from cg_agent.train_config import PPOConfig, RunConfig, resolve_config_data
+from cg_agent.train_config import PPOConfig, RunConfig, check_int, check_real, resolve_config_data
 
 LEARNING_METHODS = ("ippo", "ippo_independent", "mappo")
 """Baselines trained with PPO on raw per-agent actions."""
@@ -32,6 +32,13 @@ class NetConfig:
     """Hidden-layer widths of the actor and of the critic (SB3's default 64 x 64)."""
     log_std_init: float = 0.0
     """Initial log standard deviation of the Gaussian actions (SB3's default)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.hidden, list) or not self.hidden:
+            raise ValueError(f"net.hidden must be a non-empty list of positive integers, got {self.hidden!r}")
+        for h in self.hidden:
+            check_int("net.hidden entries", h, 1)
+        check_real("net.log_std_init", self.log_std_init, -20.0, 5.0)  # std from 2e-9 to 148
 
 
 @dataclass
@@ -51,14 +58,17 @@ class BaselineConfig(RunConfig):
     """Network size."""
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
+        if not isinstance(self.method, str) or self.method not in METHODS:
             raise ValueError(f"unknown baseline {self.method!r}; known: {list(METHODS)}")
         super().__post_init__()
-        if not self.net.hidden or any(not isinstance(h, int) or h < 1 for h in self.net.hidden):
-            raise ValueError(f"net.hidden must be a non-empty list of positive integers, got {self.net.hidden!r}")
+        if not isinstance(self.env_kwargs, dict):
+            raise ValueError(f"env_kwargs must be a table of the env's settings, got {self.env_kwargs!r}")
         from cg_envs import get_entry
 
-        get_entry(self.env).load_config_cls().from_kwargs(**self.env_kwargs)  # validates env_kwargs
+        try:  # the env's own fields, before any env is built
+            get_entry(self.env).load_config_cls().from_kwargs(**self.env_kwargs)
+        except ValueError as exc:
+            raise ValueError(f"env_kwargs: {exc}") from None
 
     @property
     def learning(self) -> bool:

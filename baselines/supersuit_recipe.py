@@ -16,10 +16,11 @@ on our envs, so it is built here with two small fixes that leave SuperSuit's per
   which raises ``RuntimeError``. Upstream changed it to ``|`` after 3.11.0; ``_BlackDeathEnds`` adds only the
   missing end: when the wrapped env has no agents left, every slot is terminated (never truncated: both
   benchmarks end by task rules).
-* **Seeding** (SETUP.md, known breakages). ``seed()`` and ``reset(seed=...)`` of SuperSuit's SB3 wrapper
-  call ``seed`` on its inner ``ConcatVecEnv``, which has none (``AttributeError``), so ``PPO(..., seed=0)``
-  fails. ``_SeededReset`` stores the seed and hands it to ``ConcatVecEnv.reset(seed=s)`` at the next reset,
-  once; two seeded runs are then bit-identical. (It also answers ``get_attr("render_mode")`` itself, which
+* **Seeding** (SuperSuit 3.9.3-3.11.0 with SB3 2.9.2). ``seed()`` and ``reset(seed=...)`` of SuperSuit's SB3
+  wrapper call ``seed`` on its inner ``ConcatVecEnv``, which has none (``AttributeError: 'ConcatVecEnv' object
+  has no attribute 'seed'``), so ``PPO(..., seed=0)`` fails; unseeded training works. ``_SeededReset``
+  stores the seed and hands it to ``ConcatVecEnv.reset(seed=s)`` at the next reset, once; two seeded runs
+  are then bit-identical. (It also answers ``get_attr("render_mode")`` itself, which
   SB3's ``VecEnv`` constructor asks and ``ConcatVecEnv`` cannot answer.)
 
 | | |

@@ -24,7 +24,17 @@ from pathlib import Path
 import numpy as np
 
 from baselines.config import BaselineConfig
-from cg_agent.loop import Job, fresh_state, open_run, resume_model, rng_snapshot, run_loop, run_summary
+from cg_agent.loop import (
+    Job,
+    StopSignals,
+    claim_run,
+    load_checkpoint,
+    prepare_run,
+    resume_model,
+    rng_snapshot,
+    run_loop,
+    run_summary,
+)
 from cg_agent.run_dir import EVAL_COLUMNS, CSVLog, RunDirError, check_fresh, read_config, write_json_atomic
 from cg_envs.rollout import EVAL_SEED_BASE, RolloutSummary
 
@@ -82,18 +92,43 @@ def evaluate_agents(model, env: str, episodes: int, with_state: bool, seed: int 
     return evaluate_raw(env, ModelPolicy(model, with_state), episodes, seed=seed, **env_kwargs)
 
 
+def _training_env(cfg: BaselineConfig, n_envs: int):
+    """The training VecEnv of a learning method, as its model sees it, and the ``AgentVecEnv`` under it."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from baselines.agent_obs import AgentDictObs
+    from baselines.agent_vec_env import AgentVecEnv
+
+    venv = AgentVecEnv(cfg.env, n_envs=n_envs, **cfg.env_kwargs)
+    return VecMonitor(AgentDictObs(venv, with_state=cfg.method == "mappo")), venv
+
+
 def load_baseline_run(run: Path, checkpoint: str = "best") -> tuple[BaselineConfig, ModelPolicy]:
     """A learning baseline's config and its checkpointed model as a policy (``checkpoint``: best or latest).
 
-    Raises:
-        RunDirError: not a learning baseline's run, or a missing/corrupted checkpoint.
-    """
-    from cg_agent.loop import load_checkpoint
+    The model is built from ``config.json`` by ``make_baseline_model`` (on a one-env VecEnv: the network does
+    not depend on the env count) and the weights are loaded weights-only; nothing is unpickled.
 
-    cfg = BaselineConfig.from_dict(read_config(run))
+    Raises:
+        RunDirError: not a learning baseline's run, an invalid config, or a missing, corrupted or unsafe
+            checkpoint.
+    """
+    import warnings
+
+    data = read_config(run)
+    if "method" not in data:
+        raise RunDirError(f"{run} is a CG-MARL run, not a baseline run")
+    try:
+        cfg = BaselineConfig.from_dict(data)
+    except ValueError as exc:
+        raise RunDirError(f"{run / 'config.json'} is not a valid config: {exc}") from None
     if not cfg.learning:
         raise RunDirError(f"{run} is a {cfg.method} evaluation: it has no model")
-    model, _ = load_checkpoint(run, checkpoint, cfg.env)
+    with warnings.catch_warnings():
+        # SB3 warns that the rollout buffer of this small env does not fill a minibatch: it is never trained
+        warnings.filterwarnings("ignore", message=".*mini-batch size.*")
+        model = make_baseline_model(cfg, _training_env(cfg, 1)[0])
+    load_checkpoint(run, checkpoint, cfg, model)
     return cfg, ModelPolicy(model, with_state=cfg.method == "mappo")
 
 
@@ -132,53 +167,51 @@ def train_baseline(
             raise ValueError(f"{cfg.method} does not learn: nothing to resume")
         return evaluate_floor(cfg, run)
     import torch
-    from stable_baselines3.common.vec_env import VecMonitor
 
-    from baselines.agent_obs import AgentDictObs
-    from baselines.agent_vec_env import AgentVecEnv
-
-    cfg, model_path, state = open_run(run, cfg, resume, BaselineConfig.from_dict, episodes, minutes, env, method)
-    if not cfg.learning:
-        raise ValueError(f"{run} holds a {cfg.method} evaluation: nothing to resume")
-    torch.set_num_threads(cfg.torch_threads)
-    venv = AgentVecEnv(cfg.env, n_envs=cfg.n_envs, **cfg.env_kwargs)
-    with_state = cfg.method == "mappo"
-    wrapped = VecMonitor(AgentDictObs(venv, with_state=with_state))
-    if resume:
-        model = resume_model(model_path, wrapped, venv.sim, state)
-        venv.env_steps = state["env_steps"]
-    else:
+    with StopSignals(run) as stop:
+        cfg = prepare_run(run, cfg, resume, BaselineConfig.from_dict, episodes, minutes, env, method)
+        if not cfg.learning:
+            raise ValueError(f"{run} holds a {cfg.method} evaluation: nothing to resume")
+        torch.set_num_threads(cfg.torch_threads)
+        wrapped, venv = _training_env(cfg, cfg.n_envs)
+        with_state = cfg.method == "mappo"
         model = make_baseline_model(cfg, wrapped)
-        venv.seed(cfg.seed)
+        stop.check_before_start()
 
-    def evaluate() -> dict:
-        return evaluate_agents(model, cfg.env, cfg.eval_episodes, with_state, **cfg.env_kwargs).metrics()
+        def restore(model_path: Path, state: dict) -> None:
+            resume_model(model, model_path, venv.sim, state)
+            venv.env_steps = state["env_steps"]
 
-    job = Job(
-        method=cfg.method,
-        model=model,
-        samples_per_update=venv.num_envs * cfg.ppo.n_steps,
-        env_steps=lambda: venv.env_steps,
-        evaluate=evaluate,
-        snapshot=lambda: rng_snapshot(venv.sim),
-        slots_per_episode=venv.n_agents,
-    )
-    return run_loop(cfg, run, job, state, resume, progress)
+        with claim_run(run, cfg, resume, restore) as state:
+            if not resume:
+                venv.seed(cfg.seed)
+
+            def evaluate() -> dict:
+                return evaluate_agents(model, cfg.env, cfg.eval_episodes, with_state, **cfg.env_kwargs).metrics()
+
+            job = Job(
+                method=cfg.method,
+                model=model,
+                samples_per_update=venv.num_envs * cfg.ppo.n_steps,
+                env_steps=lambda: venv.env_steps,
+                evaluate=evaluate,
+                snapshot=lambda: rng_snapshot(venv.sim),
+                slots_per_episode=venv.n_agents,
+            )
+            return run_loop(cfg, run, job, state, resume, progress, stop)
 
 
 def evaluate_floor(cfg: BaselineConfig, run: Path) -> dict:
-    """Evaluate a floor or ceiling on the fixed evaluation seeds and write its run directory."""
+    """Evaluate a floor or ceiling on the fixed evaluation seeds and write its run directory (locked while written)."""
     check_fresh(run)
     summary = floor_summary(cfg)
-    run.mkdir(parents=True, exist_ok=True)
-    write_json_atomic(run / "config.json", cfg.to_dict())
-    state = fresh_state(cfg.env)
-    row = {"update": 0, "episodes": 0, "env_steps": 0, "wall_seconds": 0.0, **summary.metrics()}
-    CSVLog(run / "eval.csv", EVAL_COLUMNS).append(row)
-    state["eval_history"].append(row)
-    state["best_success"] = row["eval/success_rate"]
-    out = run_summary(cfg, cfg.method, state)
-    write_json_atomic(run / "summary.json", out)
+    with claim_run(run, cfg, resume=False) as state:
+        row = {"update": 0, "episodes": 0, "env_steps": 0, "wall_seconds": 0.0, **summary.metrics()}
+        CSVLog(run / "eval.csv", EVAL_COLUMNS).append(row)
+        state["eval_history"].append(row)
+        state["best_success"] = row["eval/success_rate"]
+        out = run_summary(cfg, cfg.method, state)
+        write_json_atomic(run / "summary.json", out)
     return out
 
 

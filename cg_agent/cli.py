@@ -1,14 +1,41 @@
 """The ``cg-agent`` command line.
 
 Subcommands import their heavy dependencies (torch, SB3) only when they run, so ``cg-agent rollout`` starts
-fast. Every user error prints one line and exits with status 2.
+fast. Every user error prints one line and exits with status 2. ``train`` and ``baseline`` stopped by
+SIGINT/SIGTERM save a checkpoint, print one line saying how to resume and exit 130/143.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
+
+
+class _PlainHelpFormatter(argparse.HelpFormatter):
+    """Help text without the reST/Markdown quoting of the docstrings it comes from (````x```` and ```x``` -> 'x')."""
+
+    @staticmethod
+    def _plain(text: str) -> str:
+        return re.sub(r"`{1,2}([^`]+)`{1,2}", r"'\1'", text)
+
+    def _format_text(self, text: str) -> str:
+        return super()._format_text(self._plain(text))
+
+    def _expand_help(self, action: argparse.Action) -> str:
+        return self._plain(super()._expand_help(action))
+
+
+class _Parser(argparse.ArgumentParser):
+    """``ArgumentParser`` with plain help text, whose usage errors are one line (exit status 2)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("formatter_class", _PlainHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _cmd_rollout(args: argparse.Namespace) -> int:
@@ -35,21 +62,50 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from cg_agent.train import train
     from cg_agent.train_config import load_config
 
-    if args.env is None and not args.resume:
-        raise ValueError("--env is required for a new run (aii or hct)")
+    if args.env is None and args.config is None and not args.resume:
+        raise ValueError("--env is required for a new run (aii or hct), unless --config names a file or preset")
     if args.resume and args.run_dir is None and args.env is None:
         raise ValueError("--resume needs --run-dir (or --env and --seed to find the default run directory)")
-    run = Path(args.run_dir or _default_run(args.env, "cg_marl", args.seed if args.seed is not None else 0))
     if args.resume:
+        run = Path(args.run_dir or _default_run(args.env, "cg_marl", args.seed if args.seed is not None else 0))
         summary = train(None, run, resume=True, episodes=args.episodes, minutes=args.minutes,
                         progress=not args.no_progress, env=args.env)
     else:
         cfg = load_config(args.env, args.config, args.set, seed=args.seed, episodes=args.episodes,
                           minutes=args.minutes)
+        run = Path(args.run_dir or _default_run(_run_name(args.config, cfg.env), "cg_marl", cfg.seed))
         summary = train(cfg, run, progress=not args.no_progress)
     print(json.dumps(summary))
     print(f"results in {run}/ (config.json, progress.csv, eval.csv, summary.json, tb/, checkpoints/)")
+    if args.gif:
+        _write_success_gif(run, args.gif)
     return 0
+
+
+def _run_name(config: str | None, env: str) -> str:
+    """First part of the default run directory: an embedded preset's name (``aii_small``), else the env."""
+    from pathlib import Path
+
+    from cg_agent.train_config import preset_names
+
+    return config if config is not None and not Path(config).exists() and config in preset_names() else env
+
+
+def _write_success_gif(run, path: str, tries: int = 20) -> None:
+    """Write the first successful one of the run's first ``tries`` evaluation episodes (best checkpoint) as a
+    GIF (``cg-agent render``'s frames), or evaluation episode 0 when none succeeds; print which and where."""
+    from cg_agent.render_run import replay, write_gif
+    from cg_agent.train import load_run_model
+    from cg_envs.rollout import eval_seeds
+
+    cfg, model, graph_init = load_run_model(run, "best")
+    seeds = eval_seeds(tries)
+    chosen = next((k for k, s in enumerate(seeds) if replay(cfg, model, graph_init, s, frames=False)["success"]), None)
+    out = replay(cfg, model, graph_init, seeds[chosen or 0])
+    write_gif(out["frames"], path)
+    what = (f"evaluation episode {chosen}, a success" if chosen is not None
+            else f"evaluation episode 0: none of the first {tries} succeeded")
+    print(f"GIF written to {path} ({what}, return {out['return']:.2f}, best checkpoint)")
 
 
 def _cmd_baseline(args: argparse.Namespace) -> int:
@@ -111,6 +167,11 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from cg_agent.render_run import replay, write_dashboard, write_gif
     from cg_agent.train import load_run_model
 
+    out = Path(args.gif if args.command == "render" else args.png)
+    if out.is_dir():  # matplotlib would silently write OUT.png beside it instead
+        raise ValueError(f"{'--gif' if args.command == 'render' else '--png'} {out} is a directory, not a file path")
+    if not out.parent.is_dir():  # fail before the replay, not after it
+        raise ValueError(f"the directory of {out} does not exist")
     if _is_baseline_run(Path(args.run)):
         return _render_baseline(args)
     cfg, model, graph_init = load_run_model(Path(args.run), args.checkpoint)
@@ -146,10 +207,44 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     from cg_agent.compare import compare, markdown_table
 
-    rows = compare([Path(p) for p in args.runs], Path(args.out))
-    print(markdown_table(rows), end="")
-    print(f"wrote {args.out}/comparison.md, curves.png, marl_eval.json")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a directory")
+    rows = compare([Path(p) for p in args.runs], out, reference=args.reference)
+    print(markdown_table(rows, reference=args.reference), end="")
+    print(f"wrote {args.out}/comparison.md, stats.json, curves.png, marl_eval.json")
     return 0
+
+
+def _sweep_command(args: argparse.Namespace) -> str:
+    """The ``cg-agent sweep`` command line of ``args``, as recorded in ``sweep.json``."""
+    import shlex
+
+    words = ["cg-agent", "sweep"]
+    for flag, value in (("--file", args.file), ("--env", args.env), ("--config", args.config),
+                        ("--seeds", args.seeds), ("--episodes", args.episodes), ("--minutes", args.minutes),
+                        ("--sweep-dir", args.sweep_dir), ("--address", args.address),
+                        ("--max-concurrent", args.max_concurrent)):
+        if value is not None:
+            words += [flag, str(value)]
+    words += [w for g in args.grid for w in ("--grid", g)] + [w for s in args.set for w in ("--set", s)]
+    return shlex.join(words)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cg_agent.sweep import run_sweep, summary_markdown
+    from cg_agent.sweep_grid import spec_from_args
+
+    spec = spec_from_args(args.env, args.grid, args.seeds, args.episodes, args.minutes, args.config, args.set,
+                          file=args.file)
+    summary = run_sweep(spec, Path(args.sweep_dir), address=args.address, max_concurrent=args.max_concurrent,
+                        progress=not args.no_progress, command=_sweep_command(args))
+    print(summary_markdown(summary["records"]), end="")
+    print(f"{summary['done']} of {summary['trials']} trials done, {summary['failed']} failed; summary in "
+          f"{args.sweep_dir}/sweep_summary.md and sweep_summary.json")
+    return 1 if summary["failed"] else 0
 
 
 def _add_run_args(p: argparse.ArgumentParser, config_file: str, set_example: str, default_run: str) -> None:
@@ -168,7 +263,7 @@ def _add_run_args(p: argparse.ArgumentParser, config_file: str, set_example: str
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cg-agent`` (one subparser per subcommand)."""
-    parser = argparse.ArgumentParser(prog="cg-agent", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="cg-agent", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("rollout", help="run a scripted or random raw-action policy and print its success rate")
     p.add_argument("--env", choices=["aii", "hct"], default="aii")
@@ -180,7 +275,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("train", help="train CG-MARL (dual-clip PPO, attention policy) on a benchmark")
     p.add_argument("--env", choices=["aii", "hct"], default=None, help="benchmark (required for a new run)")
-    _add_run_args(p, "cg_agent/configs/ENV.toml", "ppo.n_epochs=8 --set cg.t_deg=10", "runs/ENV/cg_marl/seedS")
+    _add_run_args(p, "cg_agent/configs/ENV.toml; embedded presets by name: aii_small (a small demo), aii, hct",
+                  "ppo.n_epochs=8 --set cg.t_deg=10", "runs/ENV/cg_marl/seedS, runs/PRESET/... for a preset")
+    p.add_argument("--gif", default=None, metavar="PATH",
+                   help="after training, write a successful evaluation episode of the best checkpoint as a GIF")
     p.set_defaults(func=_cmd_train)
 
     from baselines.config import METHODS
@@ -198,7 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("evaluate", help="evaluate a trained run on the fixed evaluation seeds")
     p.add_argument("run", help="run directory")
-    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--episodes", type=int, default=200,
+                   help="evaluation episodes, on the fixed evaluation seeds (default: %(default)s)")
     p.add_argument("--checkpoint", choices=["best", "latest"], default="best")
     p.set_defaults(func=_cmd_evaluate)
 
@@ -211,21 +310,98 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--seed", type=int, default=None, help="episode seed (default: evaluation episode 0)")
         p.set_defaults(func=_cmd_render)
 
-    p = sub.add_parser("compare", help="table (mean and 95%% CI over seeds), curves and marl-eval JSON of runs")
+    p = sub.add_parser("compare", help="table (IQM with bootstrap 95%% CIs, probability of improvement, per-seed "
+                       "values under 5 seeds), curves and marl-eval JSON of runs")
     p.add_argument("runs", nargs="+", help="finished run directories (summary.json + eval.csv)")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--reference", default="cg_marl",
+                   help="method every other is compared with by P(reference > method) (default: %(default)s)")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("sweep", help="train a grid of settings x seeds as CG-MARL runs on Ray (skips finished "
+                       "trials, resumes unfinished ones)",
+                       description="Each trial is an ordinary run directory SWEEP/<cell>/seed<S>, trained as "
+                       "`cg-agent train` trains (checkpoint after every update); re-running the same command "
+                       "skips finished trials and resumes the others. Needs the `sweep` extra (Ray).")
+    p.add_argument("--env", choices=["aii", "hct"], default=None, help="benchmark (or the sweep file's)")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="a setting and its values (TOML literals), e.g. --grid cg.n_clusters=3,4,6; several "
+                   "--grid make a product")
+    p.add_argument("--file", default=None, help="TOML sweep file (env, seeds, budget, config, set, [[grid]])")
+    p.add_argument("--seeds", default=None, help="seeds of every cell, e.g. 0-2 or 0,3,5 (default 0)")
+    p.add_argument("--episodes", type=int, default=None, help="budget of each trial: completed training episodes")
+    p.add_argument("--minutes", type=float, default=None, help="budget of each trial: wall-clock training minutes")
+    p.add_argument("--config", default=None, help="base TOML config file or embedded preset (default: the env's)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value in every trial, e.g. --set ppo.n_epochs=8")
+    p.add_argument("--sweep-dir", required=True, help="directory of the sweep (one run directory per trial)")
+    p.add_argument("--address", default=None,
+                   help="join this Ray cluster (e.g. auto, or ray://HOST:10001) instead of starting a local Ray")
+    p.add_argument("--max-concurrent", type=int, default=None,
+                   help="trials at once (default: this machine's cores, or the cluster's CPUs)")
+    p.add_argument("--no-progress", action="store_true", help="one line per finished trial instead of a bar")
+    p.set_defaults(func=_cmd_sweep)
     return parser
+
+
+EXTRA_OF_MODULE = {"torch": "agent", "stable_baselines3": "agent", "tqdm": "agent", "tensorboard": "agent",
+                   "matplotlib": "render", "imageio": "render", "PIL": "render", "supersuit": "supersuit",
+                   "ray": "sweep"}
+"""Top-level module -> the extra of ``cg-marl`` that installs it (see ``pyproject.toml``)."""
+
+
+def missing_extra(exc: ImportError) -> str | None:
+    """The install hint for an ``ImportError`` caused by a module that one of our extras installs, else None."""
+    while exc is not None:
+        if isinstance(exc, ModuleNotFoundError) and exc.name:
+            extra = EXTRA_OF_MODULE.get(exc.name.split(".")[0])
+            if extra is not None:
+                return (f"{exc.name} is not installed; install the '{extra}' extra: pip install \"cg-marl[{extra}]\" "
+                        f"(from a clone: pip install -e \".[{extra}]\")")
+        exc = exc.__cause__
+    return None
+
+
+def _resume_command(args: argparse.Namespace, run) -> str:
+    """The command line that resumes the run an interrupted ``train``/``baseline`` was writing."""
+    if args.command == "baseline":
+        return f"cg-agent baseline {args.name} --env {args.env} --resume --run-dir {run}"
+    return f"cg-agent train --resume --run-dir {run}"
+
+
+def _one_line(exc: BaseException) -> str:
+    """An exception's message on one line (a multi-line message is joined)."""
+    text = str(exc) if not isinstance(exc, KeyError) or not exc.args else str(exc.args[0])
+    if isinstance(exc, OSError) and exc.strerror:
+        text = f"{exc.strerror}: {exc.filename}" if exc.filename else exc.strerror
+    return " ".join(text.split()) or type(exc).__name__
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``cg-agent`` console script."""
+    from cg_agent.loop import TrainingInterrupted
+
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, FileNotFoundError, RuntimeError, KeyError) as exc:
-        print(f"cg-agent {args.command}: error: {exc}", file=sys.stderr)
+    except TrainingInterrupted as exc:
+        if exc.started or args.resume:
+            print(f"cg-agent {args.command}: {exc}; resume with: {_resume_command(args, exc.run)}", file=sys.stderr)
+        else:
+            print(f"cg-agent {args.command}: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:  # Ctrl-C outside training (loading, evaluating, rendering): nothing to save
+        print(f"cg-agent {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError, RuntimeError, KeyError) as exc:
+        print(f"cg-agent {args.command}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        hint = missing_extra(exc)
+        if hint is None:
+            raise
+        print(f"cg-agent {args.command}: error: {hint}", file=sys.stderr)
         return 2
 
 

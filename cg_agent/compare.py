@@ -1,13 +1,18 @@
 """``cg-agent compare``: the comparison table, learning curves and marl-eval JSON of finished runs.
 
-Runs are grouped by ``(env, method)`` from their ``summary.json``; every group reports the final evaluation
-success rate, return, env steps, episodes and wall-clock as the mean and a 95% confidence interval over its
-seeds (Student's t, ``mean +- t(0.975, n - 1) * sd / sqrt(n)``; a single seed has no interval). Curves
-(success against env steps and against wall-clock, return against wall-clock) interpolate each seed's
-``eval.csv`` onto a common grid and draw the mean with the same interval as a band; runs that do not learn
-(floors and ceilings: no update, one evaluation) are drawn as dashed levels. All runs of one env must share
-the evaluation protocol (the same number of fixed evaluation episodes), or ``compare`` refuses them. The JSON
-follows marl-eval's layout:
+Runs are grouped by ``(env, method)`` from their ``summary.json``. Each group's final evaluation success rate
+and return are reported as the interquartile mean (IQM) over seeds with a 95% stratified-bootstrap
+confidence interval, and as mean +- standard deviation (descriptive, not an interval); env steps, episodes
+and wall-clock as means. Each method is compared with a reference method of its env (``cg_marl`` by
+default) by the probability of improvement ``P(reference > method)`` over seeds, with its bootstrap interval
+(``cg_agent.stats``: rliable's estimators, Agarwal et al. 2021). A group with fewer than ``PER_SEED_BELOW``
+seeds also has its per-seed values listed: an interval over 2-3 seeds of a bounded rate says little.
+Curves (success against env steps and against wall-clock, return against wall-clock) interpolate each seed's
+``eval.csv`` onto a common grid and draw the IQM over seeds with a 95% stratified-bootstrap band; runs that
+do not learn (floors and ceilings: no update, one evaluation) are drawn as dashed levels. All runs of one env
+must share the evaluation protocol (the same number of fixed evaluation episodes), or ``compare`` refuses
+them. Outputs: ``comparison.md``, ``stats.json`` (the table's numbers), ``curves.png`` and
+``marl_eval.json``, which follows marl-eval's layout:
 ``{env: {task: {algorithm: {"run_<seed>": {"step_<k>": {"step_count", "elapsed_time", "win_rate", "return"},
 "absolute_metrics": {"win_rate": [...], "return": [...]}}}}}}`` with the task named after the env.
 """
@@ -16,31 +21,19 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-# two-sided 95% Student-t quantiles t(0.975, df) for df = 1..30 (beyond: the normal 1.96)
-T_975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145,
-         2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048,
-         2.045, 2.042]
+from cg_agent.stats import iqm, iqm_ci, iqm_ci_curves, probability_of_improvement_ci
+
+PER_SEED_BELOW = 5
+"""Groups with fewer seeds than this have their per-seed values listed under the table."""
 
 
 class CompareError(ValueError):
     """A run directory is missing or incomplete, or the runs cannot be compared."""
-
-
-def mean_ci(values: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95% confidence interval (0 for a single value)."""
-    x = np.asarray(values, dtype=float)
-    if x.size == 0:
-        raise CompareError("no values to average")
-    if x.size == 1:
-        return float(x[0]), 0.0
-    t = T_975[x.size - 2] if x.size - 1 <= len(T_975) else 1.96
-    return float(x.mean()), float(t * x.std(ddof=1) / math.sqrt(x.size))
 
 
 @dataclass
@@ -94,34 +87,77 @@ def group_runs(paths: list[Path]) -> dict[tuple[str, str], list[Run]]:
     return groups
 
 
-def table_rows(groups: dict[tuple[str, str], list[Run]]) -> list[dict]:
-    """One row per (env, method): means and 95% CI half-widths of the final figures."""
+def _final(run: Run, key: str) -> float:
+    return float(run.evals[-1][key])
+
+
+def table_rows(groups: dict[tuple[str, str], list[Run]], reference: str = "cg_marl") -> list[dict]:
+    """One row per (env, method), runs sorted by seed.
+
+    Per metric ``m`` in ``success``, ``return`` (the final evaluation): ``m`` (mean), ``m_sd`` (standard
+    deviation, None for one seed), ``m_iqm``, ``m_iqm_ci`` (``[low, high]``), ``m_per_seed`` (``{seed: value}``)
+    and ``m_poi``: ``[P(reference > method), low, high]`` when ``reference`` ran on that env (None otherwise,
+    and for the reference's own row). Budgets: ``env_steps``, ``episodes``, ``minutes`` (means).
+    """
     rows = []
     for (env, method), runs in sorted(groups.items()):
-        last = [r.evals[-1] for r in runs]
-        row = {"env": env, "method": method, "seeds": len(runs)}
-        for name, values in (
-            ("success", [float(e["eval/success_rate"]) for e in last]),
-            ("return", [float(e["eval/return"]) for e in last]),
-            ("env_steps", [float(r.summary["env_steps"]) for r in runs]),
-            ("episodes", [float(r.summary["episodes"]) for r in runs]),
-            ("minutes", [float(r.summary["wall_seconds"]) / 60 for r in runs]),
-        ):
-            row[name], row[name + "_ci"] = mean_ci(values)
+        runs = sorted(runs, key=lambda r: r.summary["seed"])
+        ref_runs = groups.get((env, reference)) if method != reference else None
+        row = {"env": env, "method": method, "seeds": len(runs), "seed_list": [r.summary["seed"] for r in runs]}
+        for name, key in (("success", "eval/success_rate"), ("return", "eval/return")):
+            values = np.array([_final(r, key) for r in runs])
+            row[name] = float(values.mean())
+            row[name + "_sd"] = float(values.std(ddof=1)) if values.size > 1 else None
+            point, lo, hi = iqm_ci(values)
+            row[name + "_iqm"], row[name + "_iqm_ci"] = point, [lo, hi]
+            row[name + "_per_seed"] = {r.summary["seed"]: v for r, v in zip(runs, values.tolist(), strict=True)}
+            row[name + "_poi"] = (list(probability_of_improvement_ci([_final(r, key) for r in ref_runs], values))
+                                  if ref_runs else None)
+        row["env_steps"] = float(np.mean([float(r.summary["env_steps"]) for r in runs]))
+        row["episodes"] = float(np.mean([float(r.summary["episodes"]) for r in runs]))
+        row["minutes"] = float(np.mean([float(r.summary["wall_seconds"]) / 60 for r in runs]))
         rows.append(row)
     return rows
 
 
-def markdown_table(rows: list[dict]) -> str:
-    """The comparison table as Markdown (mean +- 95% CI half-width)."""
-    lines = ["| env | method | seeds | final eval success | eval return | env steps | episodes | minutes |",
-             "|---|---|---:|---:|---:|---:|---:|---:|"]
+def _fmt(value: float, rate: bool) -> str:
+    return f"{value:.1%}" if rate else f"{value:.3f}"
+
+
+def _iqm_cell(row: dict, name: str, rate: bool) -> str:
+    lo, hi = row[name + "_iqm_ci"]
+    return f"{_fmt(row[name + '_iqm'], rate)} [{_fmt(lo, rate)}, {_fmt(hi, rate)}]"
+
+
+def _mean_cell(row: dict, name: str, rate: bool) -> str:
+    sd = row[name + "_sd"]
+    return _fmt(row[name], rate) + ("" if sd is None else f" +- {_fmt(sd, rate)}")
+
+
+def markdown_table(rows: list[dict], reference: str = "cg_marl") -> str:
+    """The comparison as Markdown: the table, then the per-seed values of groups with fewer than
+    ``PER_SEED_BELOW`` seeds."""
+    lines = [f"| env | method | seeds | success IQM [95% CI] | success mean +- sd | P({reference} > method) "
+             "[95% CI] | return IQM [95% CI] | return mean +- sd | env steps (mean) | episodes (mean) "
+             "| minutes (mean) |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
+        poi = r["success_poi"]
+        poi_cell = "" if poi is None else f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]"
         lines.append(
-            f"| {r['env']} | {r['method']} | {r['seeds']} | {r['success']:.1%} +- {r['success_ci']:.1%} "
-            f"| {r['return']:.3f} +- {r['return_ci']:.3f} | {r['env_steps']:,.0f} +- {r['env_steps_ci']:,.0f} "
-            f"| {r['episodes']:,.0f} +- {r['episodes_ci']:,.0f} | {r['minutes']:.1f} +- {r['minutes_ci']:.1f} |"
+            f"| {r['env']} | {r['method']} | {r['seeds']} | {_iqm_cell(r, 'success', True)} "
+            f"| {_mean_cell(r, 'success', True)} | {poi_cell} | {_iqm_cell(r, 'return', False)} "
+            f"| {_mean_cell(r, 'return', False)} | {r['env_steps']:,.0f} | {r['episodes']:,.0f} "
+            f"| {r['minutes']:.1f} |"
         )
+    few = [r for r in rows if r["seeds"] < PER_SEED_BELOW]
+    if few:
+        lines += ["", f"Per-seed final values (groups with fewer than {PER_SEED_BELOW} seeds):", "",
+                  "| env | method | success per seed | return per seed |", "|---|---|---|---|"]
+        for r in few:
+            success = ", ".join(f"s{s} {_fmt(v, True)}" for s, v in r["success_per_seed"].items())
+            ret = ", ".join(f"s{s} {_fmt(v, False)}" for s, v in r["return_per_seed"].items())
+            lines.append(f"| {r['env']} | {r['method']} | {success} | {ret} |")
     return "\n".join(lines) + "\n"
 
 
@@ -156,8 +192,8 @@ shows progress where no method succeeds yet (HCT's partial rewards)."""
 
 
 def curves_png(groups: dict[tuple[str, str], list[Run]], path: Path, n_grid: int = 100) -> None:
-    """Success against env steps and wall-clock, and return against wall-clock: mean over seeds with a 95% CI
-    band, one row per env; floors and ceilings are dashed levels."""
+    """Success against env steps and wall-clock, and return against wall-clock: IQM over seeds with a 95%
+    stratified-bootstrap band, one row per env; floors and ceilings are dashed levels (IQM of their seeds)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -174,21 +210,16 @@ def curves_png(groups: dict[tuple[str, str], list[Run]], path: Path, n_grid: int
                 if e != env:
                     continue
                 if all(_is_fixed(r) for r in runs):  # a floor or ceiling: one evaluation, drawn as a level
-                    mean, _ = mean_ci([float(r.evals[-1][ykey]) for r in runs])
-                    value = f"{mean:.0%}" if ykey == "eval/success_rate" else f"{mean:.2f}"
-                    ax.plot([0.0, x_end], [mean, mean], ls="--", lw=1, label=f"{method} (no training: {value})")
+                    level = iqm([_final(r, ykey) for r in runs])
+                    value = f"{level:.0%}" if ykey == "eval/success_rate" else f"{level:.2f}"
+                    ax.plot([0.0, x_end], [level, level], ls="--", lw=1, label=f"{method} (no training: {value})")
                     continue
                 xs = [np.array([float(v[xkey]) * scale for v in r.evals]) for r in runs]
                 ys = [np.array([float(v[ykey]) for v in r.evals]) for r in runs]
                 grid = np.linspace(0, min(x[-1] for x in xs), n_grid)
                 interp = np.array([np.interp(grid, x, y) for x, y in zip(xs, ys, strict=True)])
-                stats = [mean_ci(list(interp[:, i])) for i in range(n_grid)]
-                mean = np.array([m for m, _ in stats])
-                half = np.array([h for _, h in stats])
-                lo, hi = mean - half, mean + half
-                if ykey == "eval/success_rate":
-                    lo, hi = np.clip(lo, 0, 1), np.clip(hi, 0, 1)
-                ax.plot(grid, mean, lw=2, label=f"{method} ({len(runs)} seeds)")
+                middle, lo, hi = iqm_ci_curves(interp)
+                ax.plot(grid, middle, lw=2, label=f"{method} ({len(runs)} seeds, IQM)")
                 ax.fill_between(grid, lo, hi, alpha=0.2)
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
@@ -206,16 +237,21 @@ def _is_fixed(run: Run) -> bool:
     return int(run.summary.get("updates", 1) or 0) == 0 and len(run.evals) == 1
 
 
-def compare(paths: list[Path], out: Path) -> list[dict]:
-    """Write ``comparison.md``, ``curves.png`` and ``marl_eval.json`` for the given runs into ``out``."""
+def compare(paths: list[Path], out: Path, reference: str = "cg_marl") -> list[dict]:
+    """Write ``comparison.md``, ``stats.json``, ``curves.png`` and ``marl_eval.json`` for the given runs into
+    ``out``; returns the table rows (``table_rows``), each method compared with ``reference``."""
     if not paths:
         raise CompareError("give at least one run directory")
     groups = group_runs(paths)
     out.mkdir(parents=True, exist_ok=True)
-    rows = table_rows(groups)
-    header = ("Final deterministic evaluation on the fixed evaluation seeds; mean +- 95% confidence half-width "
-              "over seeds (Student's t).\n\n")
-    (out / "comparison.md").write_text("# Comparison\n\n" + header + markdown_table(rows))
+    rows = table_rows(groups, reference)
+    header = ("Final deterministic evaluation on the fixed evaluation seeds, over seeds: interquartile mean "
+              "(IQM) with its 95% stratified-bootstrap confidence interval, mean +- standard deviation, and "
+              f"the probability of improvement P({reference} > method) that a seed of {reference} beats a seed "
+              "of the method (ties count one half), with its 95% bootstrap interval (rliable's estimators, "
+              "Agarwal et al. 2021).\n\n")
+    (out / "comparison.md").write_text("# Comparison\n\n" + header + markdown_table(rows, reference))
+    (out / "stats.json").write_text(json.dumps(rows, indent=1))
     (out / "marl_eval.json").write_text(json.dumps(marl_eval_json(groups), indent=1))
     curves_png(groups, out / "curves.png")
     return rows

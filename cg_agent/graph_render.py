@@ -1,41 +1,37 @@
 """Pictures of the Cooperation Graph: a panel for the render GIF, and the edge-shifting dashboard PNG.
 
-Panel (numpy raster, drawn every env step beside the scene): three columns of nodes, agents (left),
-clusters (middle), targets (right); an edge from every agent to its cluster and from every cluster to its
-target, coloured by cluster, so one sees which agents are in which cluster and which cluster serves which
-target. Target nodes are coloured by type (AII: invader red, landmark green, gathering point grey; HCT:
-cargo orange, destination purple, gathering point grey).
+Both take every colour from ``cg_envs.render.palette``, the palette of the scene frames, so a hunter, its
+cluster node and its cluster's row in the dashboard share one colour, and a target is called the same
+(``I0``, ``L2``, ``G1``, ``C0``, ``D0``) and coloured by the same type everywhere.
 
-Dashboard (matplotlib, lazily imported): over one episode, against env steps, the cluster of every agent
-(an agents x steps image coloured by cluster) and the target of every cluster (clusters x steps, coloured by
-target), so edge shifting is visible at a glance.
+Panel (Pillow, drawn every env step beside the scene): three columns of nodes, agents (left), clusters
+(middle, labelled ``c<k>``), targets (right, labelled and coloured by type); an edge from every agent to its
+cluster and from every cluster to its target, in the cluster's colour. A legend at the bottom names the
+target types and marks retired agents (hollow).
+
+Dashboard (matplotlib, imported when called): over one episode, against env steps, the cluster of every
+agent (an agents x steps image in the cluster colours, with a cluster legend) and the target of every
+cluster (one step line per cluster in its colour, against the labelled targets), so edge shifting is
+visible at a glance.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from cg_envs.render import raster
+from cg_envs.render import canvas, palette
+from cg_envs.render.canvas import Key
+from cg_envs.render.palette import cluster_colors, target_colors, target_label, target_type
 
-BACKGROUND = (250, 250, 247)
-INK = (60, 60, 60)
-PALETTE = np.array(
-    [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-     (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207)],
-    dtype=np.int64,
-)
+BACKGROUND = palette.BACKGROUND
+INK = palette.INK
 
 
-def cluster_colors(n: int) -> np.ndarray:
-    """``(n, 3)`` distinct colours (cycled after ten)."""
-    return PALETTE[np.arange(n) % len(PALETTE)]
-
-
-def target_colors(names: list[str]) -> np.ndarray:
-    """``(T, 3)`` colours by target type (from the target names of ``cg_agent.targets``)."""
-    by_type = {"invader": (214, 39, 40), "landmark": (44, 160, 44), "cargo": (255, 127, 14),
-               "dest": (148, 103, 189), "gather": (150, 150, 150)}
-    return np.array([by_type[n.split("_")[0]] for n in names], dtype=np.int64)
+def _type_keys(target_names: list[str]) -> list[Key]:
+    """One legend key per target type present, in order of first appearance."""
+    kinds = list(dict.fromkeys(target_type(n) for n in target_names))
+    return [Key(f"{palette.TARGET_TYPES[k][1]}k {palette.TARGET_TYPES[k][2]}", "disc", (palette.TARGET_TYPES[k][0],))
+            for k in kinds]
 
 
 def graph_panel(cluster_of: np.ndarray, target_of: np.ndarray, target_names: list[str], height: int,
@@ -45,34 +41,50 @@ def graph_panel(cluster_of: np.ndarray, target_of: np.ndarray, target_names: lis
     Args:
         cluster_of: cluster of every agent, ``(N,)``.
         target_of: target of every cluster, ``(K,)``.
-        target_names: names of the T targets (their prefix picks the colour).
+        target_names: names of the T targets (``invader_0``, ...: the prefix picks colour and label).
         height: panel height in pixels (match the scene frame).
         width: panel width in pixels.
-        alive: optional ``(N,)`` bool; dead agents are drawn hollow.
+        alive: optional ``(N,)`` bool; retired agents are drawn hollow.
     """
+    cluster_of, target_of = np.asarray(cluster_of), np.asarray(target_of)
     N, K, T = len(cluster_of), len(target_of), len(target_names)
-    canvas = raster.new_canvas(height, width, BACKGROUND)
-    top, bottom = 24.0, height - 12.0
+    image = canvas.new_image(width, height)
+    draw = canvas.draw_on(image)
+    px = canvas.text_px(height)
+    keys = _type_keys(target_names) + [Key("retired agent", "ring", (INK,))]
+    legend_px = round(0.85 * px)
+    legend_h = canvas.legend_size(keys, legend_px, max_width=width - 8)[1]
+    top, bottom = 2.2 * px, height - legend_h - 10.0
 
-    def column(n: int) -> np.ndarray:
-        return top + (np.arange(n) + 0.5) * (bottom - top) / n
+    def column(n: int) -> list[float]:
+        return (top + (np.arange(n) + 0.5) * (bottom - top) / max(n, 1)).tolist()
 
     ya, yc, yt = column(N), column(K), column(T)
-    xa, xc, xt = 0.15 * width, 0.5 * width, 0.85 * width
+    xa, xc, xt = 0.12 * width, 0.45 * width, 0.76 * width
     colors = cluster_colors(K)
-    raster.lines(canvas, np.full(N, xa), ya, np.full(N, xc), yc[cluster_of], colors[cluster_of])
-    raster.lines(canvas, np.full(K, xc), yc, np.full(K, xt), yt[target_of], colors, thickness=2)
-    r_agent = max(2.0, min(6.0, 0.35 * (bottom - top) / N))
-    raster.discs(canvas, np.full(N, xa), ya, r_agent, colors[cluster_of])
-    if alive is not None and (~alive).any():
-        dead = ~alive
-        raster.discs(canvas, np.full(dead.sum(), xa), ya[dead], r_agent - 1, BACKGROUND)
-    raster.discs(canvas, np.full(K, xc), yc, 7.0, colors)
-    raster.discs(canvas, np.full(T, xt), yt, 6.0, target_colors(target_names))
-    for label, x in (("AGENTS", xa), ("CLUSTERS", xc), ("TARGETS", xt)):
-        w, _ = raster.text_size(label, 2)
-        raster.text(canvas, x - w / 2, 6, label, INK, 2)
-    return canvas
+    ccol = [canvas.rgb(c) for c in colors.tolist()]
+    tcol = [canvas.rgb(c) for c in target_colors(target_names).tolist()]
+    r_agent = max(2.0, min(6.0, 0.35 * (bottom - top) / max(N, 1)))
+    r_cluster, r_target = max(4.0, 0.6 * px), max(3.5, 0.5 * px)
+    # Pillow draws one shape per call: the loops below run over the agents, clusters and targets of one graph
+    for i, k in enumerate(cluster_of.tolist()):
+        draw.line((xa, ya[i], xc, yc[k]), fill=ccol[k], width=1)
+    for k, t in enumerate(target_of.tolist()):
+        draw.line((xc, yc[k], xt, yt[t]), fill=ccol[k], width=3)
+    for i, k in enumerate(cluster_of.tolist()):
+        retired = alive is not None and not alive[i]
+        canvas.disc(draw, xa, ya[i], r_agent, BACKGROUND if retired else ccol[k], ccol[k], 1)
+    for k in range(K):
+        canvas.disc(draw, xc, yc[k], r_cluster, ccol[k])
+        canvas.text(draw, xc - r_cluster - 3, yc[k], f"c{k}", INK, px, anchor="rm", backdrop=BACKGROUND)
+    for t, name in enumerate(target_names):
+        canvas.disc(draw, xt, yt[t], r_target, tcol[t])
+        canvas.text(draw, xt + r_target + 4, yt[t], target_label(name), palette.blend(tcol[t], palette.BLACK, 0.3),
+                    px, anchor="lm")
+    for label, x in (("agents", xa), ("clusters", xc), ("targets", xt)):
+        canvas.text(draw, x, 0.6 * px, label, INK, px, anchor="mt")
+    canvas.legend(draw, 4, height - 4, keys, legend_px, anchor="lb", max_width=width - 8)
+    return canvas.to_array(image)
 
 
 def dashboard_png(history: dict, target_names: list[str], path: str, title: str = "") -> None:
@@ -90,28 +102,52 @@ def dashboard_png(history: dict, target_names: list[str], path: str, title: str 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         from matplotlib.colors import ListedColormap
-    except ImportError as exc:  # pragma: no cover - matplotlib is a dependency
+        from matplotlib.patches import Patch
+    except ImportError as exc:
         raise ImportError("the dashboard needs matplotlib: pip install matplotlib") from exc
     cluster_of = np.asarray(history["cluster_of"])
     target_of = np.asarray(history["target_of"])
+    S, N = cluster_of.shape
     K, T = target_of.shape[1], len(target_names)
-    ratios = [cluster_of.shape[1], 2 * K]
-    fig, axes = plt.subplots(2, 1, figsize=(11, 7), sharex=True, gridspec_kw={"height_ratios": ratios})
-    cmap_k = ListedColormap(cluster_colors(K) / 255.0)
-    axes[0].imshow(cluster_of.T, aspect="auto", interpolation="nearest", cmap=cmap_k, vmin=-0.5, vmax=K - 0.5)
+    ccol = [palette.mpl(c) for c in cluster_colors(K)]
+    tcol = [palette.mpl(c) for c in target_colors(target_names)]
+    fig, axes = plt.subplots(2, 1, figsize=(11, 7.5), sharex=True,
+                             gridspec_kw={"height_ratios": [min(max(N, 6), 2 * max(T, 6)), max(T, 6)]})
+
+    # cluster of each agent: an agents x steps image in the cluster colours
+    axes[0].imshow(cluster_of.T, aspect="auto", interpolation="nearest", cmap=ListedColormap(ccol),
+                   vmin=-0.5, vmax=K - 0.5)
     axes[0].set_ylabel("agent")
-    axes[0].set_title("cluster of each agent (colour = cluster)")
-    cmap_t = ListedColormap(plt.get_cmap("tab20")(np.arange(T) % 20)[:, :3])
-    im = axes[1].imshow(target_of.T, aspect="auto", interpolation="nearest", cmap=cmap_t, vmin=-0.5, vmax=T - 0.5)
-    axes[1].set_ylabel("cluster")
+    axes[0].set_title("cluster of each agent (colour = cluster, as in the render)")
+    handles = [Patch(color=ccol[k], label=f"c{k}") for k in range(K)]
+    axes[0].legend(handles=handles, title="cluster", loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=8,
+                   frameon=False)
+
+    # target of each cluster: one step line per cluster, nudged apart so clusters on one target stay visible
+    steps = np.arange(S)
+    for k in range(K):  # a few clusters
+        nudge = (k - (K - 1) / 2) * min(0.12, 0.6 / K)
+        axes[1].step(steps, target_of[:, k] + nudge, where="mid", color=ccol[k], lw=2, label=f"c{k}")
+    for t in range(T):  # a light band per target, in its type colour
+        axes[1].axhspan(t - 0.5, t + 0.5, color=tcol[t], alpha=0.07, lw=0)
+    axes[1].set_yticks(np.arange(T))
+    axes[1].set_yticklabels([target_label(n) for n in target_names], fontsize=8)
+    for tick, color in zip(axes[1].get_yticklabels(), tcol, strict=True):
+        tick.set_color(color)
+    axes[1].set_ylim(T - 0.5, -0.5)
+    axes[1].set_ylabel("target")
     axes[1].set_xlabel("env step")
-    axes[1].set_title("target of each cluster (colour = target)")
-    cbar = fig.colorbar(im, ax=axes[1], ticks=np.arange(T))
-    cbar.ax.set_yticklabels(target_names, fontsize=7)
+    axes[1].set_title("target of each cluster (line colour = cluster)")
+    kinds = list(dict.fromkeys(target_type(n) for n in target_names))
+    type_handles = [Patch(color=palette.mpl(palette.TARGET_TYPES[k][0]),
+                          label=f"{palette.TARGET_TYPES[k][1]}k {palette.TARGET_TYPES[k][2]}") for k in kinds]
+    axes[1].legend(handles=type_handles, title="target", loc="upper left", bbox_to_anchor=(1.005, 1.0),
+                   fontsize=8, frameon=False)
     for ax in axes:
         for s in history.get("decisions", []):
             ax.axvline(s - 0.5, color="k", lw=0.3, alpha=0.3)
-    fig.suptitle(title)
+    fig.suptitle(title + ("\n" if title else "") + "thin vertical lines: decision steps (graph adjustments)",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

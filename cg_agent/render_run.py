@@ -11,6 +11,7 @@ import numpy as np
 from cg_agent.cg_core import CGCore
 from cg_agent.graph_render import dashboard_png, graph_panel
 from cg_envs import get_entry
+from cg_envs.render.palette import cluster_colors
 from cg_envs.rollout import EVAL_SEED_BASE
 
 
@@ -32,9 +33,10 @@ def replay(cfg, model, graph_init, seed: int = EVAL_SEED_BASE, frames: bool = Tr
         out["cluster_of"].append(c.graph.cluster_of[0].copy())
         out["target_of"].append(c.graph.target_of[0].copy())
         if frames:
-            img = scene(c.sim, 0)
-            alive = c.sim.alive[0]
-            panel = graph_panel(c.graph.cluster_of[0], c.graph.target_of[0], names, img.shape[0], alive=alive)
+            cluster_of, target_of = c.graph.cluster_of[0], c.graph.target_of[0]
+            hues = cluster_colors(len(target_of))[cluster_of]  # each agent in its cluster's colour, as in the panel
+            img = scene(c.sim, 0, agent_colors=hues, gathering_points=c.targets.gather)
+            panel = graph_panel(cluster_of, target_of, names, img.shape[0], alive=c.sim.alive[0])
             out["frames"].append(np.concatenate([img, panel], axis=1))
 
     core.env_step_hook = record

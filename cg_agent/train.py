@@ -13,18 +13,28 @@ restored generators. The learning rate is constant (the paper's), so there is no
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 
-from cg_agent.loop import Job, load_checkpoint, open_run, resume_model, rng_snapshot, run_loop
-from cg_agent.run_dir import read_config
+from cg_agent.loop import (
+    Job,
+    StopSignals,
+    claim_run,
+    load_checkpoint,
+    prepare_run,
+    resume_model,
+    rng_snapshot,
+    run_loop,
+)
+from cg_agent.run_dir import RunDirError, read_config
 from cg_agent.train_config import TrainConfig
 
 
 def make_model(cfg: TrainConfig, env):
-    """A fresh ``DualClipPPO`` with the attention policy for ``cfg``."""
+    """A fresh ``DualClipPPO`` with the attention policy for ``cfg`` (training and every loader build it here)."""
     from cg_agent.policy import CGAttentionPolicy
     from cg_agent.ppo import DualClipPPO
 
@@ -32,7 +42,7 @@ def make_model(cfg: TrainConfig, env):
         CGAttentionPolicy,
         env,
         **cfg.ppo.algorithm_kwargs(),
-        policy_kwargs=dict(width=cfg.policy.width, n_blocks=cfg.policy.n_blocks, token_ids=cfg.policy.token_ids),
+        policy_kwargs=dataclasses.asdict(cfg.policy),  # every PolicyConfig field is a policy argument
         seed=cfg.seed,
         device="cpu",
         verbose=0,
@@ -50,6 +60,9 @@ def train(
 ) -> dict:
     """Train (or resume) a run.
 
+    The whole config is validated and the env and model are built before the run directory is created and
+    locked; a start that fails leaves nothing behind.
+
     Args:
         cfg: the run config (None when resuming: the run's saved config is used).
         run: the run directory.
@@ -63,8 +76,11 @@ def train(
         The run's summary (also written to ``summary.json``).
 
     Raises:
-        RunDirError: a fresh run over an existing one, or a missing/corrupted run to resume.
-        ValueError: a bad config or a checkpoint from another env.
+        RunDirError: a fresh run over an existing one, a missing/corrupted run to resume, or a checkpoint from
+            another env.
+        RunLockedError: another process trains in ``run``.
+        ValueError: a bad config.
+        TrainingInterrupted: SIGINT/SIGTERM (the checkpoint and summary are written first).
     """
     import torch
     from stable_baselines3.common.vec_env import VecMonitor
@@ -72,41 +88,77 @@ def train(
     from cg_agent.cg_vec_env import CGVecEnv
     from cg_agent.evaluation import evaluate_controller, model_controller
 
-    cfg, model_path, state = open_run(run, cfg, resume, TrainConfig.from_dict, episodes, minutes, env,
-                                      method="cg_marl" if resume else None)
-    torch.set_num_threads(cfg.torch_threads)
-    cg = cfg.cg_config()
-
-    venv = CGVecEnv(cg, n_envs=cfg.n_envs)
-    if resume:
-        model = resume_model(model_path, VecMonitor(venv), venv.core.sim, state)
-        venv.core.graph.set_init(np.asarray(state["graph_init"][0]), np.asarray(state["graph_init"][1]))
-    else:
+    with StopSignals(run) as stop:
+        cfg = prepare_run(run, cfg, resume, TrainConfig.from_dict, episodes, minutes, env,
+                          method="cg_marl" if resume else None)
+        torch.set_num_threads(cfg.torch_threads)
+        cg = cfg.cg_config()
+        venv = CGVecEnv(cg, n_envs=cfg.n_envs)
         model = make_model(cfg, VecMonitor(venv))
-        venv.seed(cfg.seed)
-    graph_init = [venv.core.graph.init_cluster_of.tolist(), venv.core.graph.init_target_of.tolist()]
+        stop.check_before_start()
 
-    def evaluate() -> dict:
-        summary = evaluate_controller(model_controller(model), cg, cfg.eval_episodes, graph_init=graph_init)
-        return summary.metrics()
+        def restore(model_path: Path, state: dict) -> None:
+            resume_model(model, model_path, venv.core.sim, state)
+            venv.core.graph.set_init(*_graph_init(state, model_path))
 
-    job = Job(
-        method="cg_marl",
-        model=model,
-        samples_per_update=cfg.n_envs * cfg.ppo.n_steps,
-        env_steps=lambda: venv.core.env_steps,
-        evaluate=evaluate,
-        snapshot=lambda: {"graph_init": graph_init, **rng_snapshot(venv.core.sim)},
-        extra_row=lambda: {"rollout/noop_fraction": venv.core.pop_noop_fraction()},
-    )
-    return run_loop(cfg, run, job, state, resume, progress)
+        with claim_run(run, cfg, resume, restore) as state:
+            if not resume:
+                venv.seed(cfg.seed)
+            graph_init = [venv.core.graph.init_cluster_of.tolist(), venv.core.graph.init_target_of.tolist()]
+
+            def evaluate() -> dict:
+                summary = evaluate_controller(model_controller(model), cg, cfg.eval_episodes, graph_init=graph_init)
+                return summary.metrics()
+
+            job = Job(
+                method="cg_marl",
+                model=model,
+                samples_per_update=cfg.n_envs * cfg.ppo.n_steps,
+                env_steps=lambda: venv.core.env_steps,
+                evaluate=evaluate,
+                snapshot=lambda: {"graph_init": graph_init, **rng_snapshot(venv.core.sim)},
+                extra_row=lambda: {"rollout/noop_fraction": venv.core.pop_noop_fraction()},
+            )
+            return run_loop(cfg, run, job, state, resume, progress, stop)
+
+
+def _graph_init(state: dict, where: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The checkpoint's fixed graph init ``(cluster_of, target_of)``, as int arrays."""
+    try:
+        cluster_of, target_of = state["graph_init"]
+        return np.asarray(cluster_of, dtype=np.int64), np.asarray(target_of, dtype=np.int64)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RunDirError(f"checkpoint {where} has no usable graph init: {exc}") from None
 
 
 def load_run_model(run: Path, checkpoint: str = "best"):
-    """Load a run's config, model and graph init (``checkpoint`` is "best" or "latest")."""
-    cfg = TrainConfig.from_dict(read_config(run))
-    model, state = load_checkpoint(run, checkpoint, cfg.env)
-    graph_init = (np.asarray(state["graph_init"][0]), np.asarray(state["graph_init"][1]))
+    """Load a run's config, model and graph init (``checkpoint`` is "best" or "latest").
+
+    The model is built from ``config.json`` by ``make_model`` (on a two-slot env: the network does not
+    depend on the slot count) and the checkpoint's weights are loaded weights-only; nothing is unpickled.
+
+    Raises:
+        RunDirError: not a CG-MARL run, an invalid config, or a missing, corrupted or unsafe checkpoint.
+    """
+    import warnings
+
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from cg_agent.cg_vec_env import CGVecEnv
+
+    data = read_config(run)
+    if "method" in data:
+        raise RunDirError(f"{run} is a {data['method']} baseline run, not a CG-MARL run")
+    try:
+        cfg = TrainConfig.from_dict(data)
+    except ValueError as exc:
+        raise RunDirError(f"{run / 'config.json'} is not a valid config: {exc}") from None
+    with warnings.catch_warnings():
+        # SB3 warns that the rollout buffer of this small env does not fill a minibatch: it is never trained
+        warnings.filterwarnings("ignore", message=".*mini-batch size.*")
+        model = make_model(cfg, VecMonitor(CGVecEnv(cfg.cg_config(), n_envs=2)))
+    state = load_checkpoint(run, checkpoint, cfg, model)
+    graph_init = _graph_init(state, run / "checkpoints" / checkpoint)
     return cfg, model, graph_init
 
 

@@ -9,6 +9,7 @@ Unknown keys fail with the list of allowed ones.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -16,6 +17,39 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from cg_agent.cg_core import CGConfig
+
+SEED_MAX = 2**32 - 1
+"""Largest run seed: SB3 seeds numpy's legacy global generator with it, which takes 32-bit seeds only."""
+
+
+def check_int(name: str, value: Any, low: int) -> None:
+    """Raise ``ValueError`` unless ``value`` is an integer (not a bool) >= ``low``."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+
+
+def check_real(name: str, value: Any, low: float, high: float | None = None, *, low_open: bool = False,
+               optional: bool = False) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite real number in the range (``None`` allowed if ``optional``).
+
+    Args:
+        name: the field's dotted name, for the message.
+        value: the value to check.
+        low: lower bound (inclusive, or exclusive with ``low_open``).
+        high: inclusive upper bound, or None for none.
+        low_open: exclude ``low`` itself.
+        optional: ``None`` is a valid value (a disabled option).
+    """
+    if optional and value is None:
+        return
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    ok = ok and (value > low if low_open else value >= low) and (high is None or value <= high)
+    if not ok:
+        bound = f"> {low}" if low_open else f">= {low}"
+        if high is not None:
+            bound = f"in {'(' if low_open else '['}{low}, {high}]"
+        extra = ' or "none"' if optional else ""
+        raise ValueError(f"{name} must be a finite number {bound}{extra}, got {value!r}")
 
 
 @dataclass
@@ -46,6 +80,25 @@ class PPOConfig:
     """Dual-clip bound c (Ye et al. 2020); None (``"none"`` in files) is standard PPO."""
     target_kl: float | None = None
     """Early-stop an update's epochs past this KL (None: never)."""
+    normalize_advantage: bool = True
+    """Normalise advantages per minibatch (SB3's default). With a constant return (AII before its first win)
+    the advantages are value-error noise, which normalisation scales up to unit size."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.normalize_advantage, bool):
+            raise ValueError(f"ppo.normalize_advantage must be true or false, got {self.normalize_advantage!r}")
+        check_real("ppo.learning_rate", self.learning_rate, 0.0, low_open=True)
+        check_int("ppo.n_steps", self.n_steps, 1)
+        check_int("ppo.batch_size", self.batch_size, 2)  # SB3 normalises advantages per minibatch: >= 2 samples
+        check_int("ppo.n_epochs", self.n_epochs, 1)
+        check_real("ppo.gamma", self.gamma, 0.0, 1.0)
+        check_real("ppo.gae_lambda", self.gae_lambda, 0.0, 1.0)
+        check_real("ppo.clip_range", self.clip_range, 0.0, low_open=True)
+        check_real("ppo.ent_coef", self.ent_coef, 0.0)
+        check_real("ppo.vf_coef", self.vf_coef, 0.0)
+        check_real("ppo.max_grad_norm", self.max_grad_norm, 0.0, low_open=True)
+        check_real("ppo.dual_clip", self.dual_clip, 1.0, low_open=True, optional=True)
+        check_real("ppo.target_kl", self.target_kl, 0.0, low_open=True, optional=True)
 
     def algorithm_kwargs(self) -> dict[str, Any]:
         """These values as keyword arguments of ``cg_agent.ppo.DualClipPPO``."""
@@ -63,6 +116,17 @@ class PolicyConfig:
     token_ids: bool = True
     """Learned per-token id embeddings in the encoders (DESIGN.md); False makes the encoders permutation-
     equivariant, so exchangeable entities (invaders, cargos) share what is learnt about them."""
+    heads: str = "autoregressive"
+    """Action heads: "autoregressive" (each half picks the no-op or a source, then the destination given the
+    source) or "independent" (four independent categoricals, the first implementation, for A/B runs)."""
+
+    def __post_init__(self) -> None:
+        if self.heads not in ("autoregressive", "independent"):
+            raise ValueError(f"policy.heads must be 'autoregressive' or 'independent', got {self.heads!r}")
+        check_int("policy.width", self.width, 1)
+        check_int("policy.n_blocks", self.n_blocks, 1)
+        if not isinstance(self.token_ids, bool):
+            raise ValueError(f"policy.token_ids must be true or false, got {self.token_ids!r}")
 
 
 @dataclass
@@ -95,18 +159,21 @@ class RunConfig:
     """PPO hyper-parameters."""
 
     def __post_init__(self) -> None:
-        if self.env not in ("aii", "hct"):
+        if not isinstance(self.env, str) or self.env not in ("aii", "hct"):
             raise ValueError(f"env must be 'aii' or 'hct', got {self.env!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= SEED_MAX:
+            raise ValueError(f"seed must be an integer in [0, 2**32 - 1], got {self.seed!r}")
         for name in ("n_envs", "eval_every", "eval_episodes", "checkpoint_every", "torch_threads"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-        if self.episodes is not None and (not isinstance(self.episodes, int) or self.episodes < 1):
-            raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
-        if self.minutes is not None and not (isinstance(self.minutes, (int, float)) and self.minutes > 0):
-            raise ValueError(f"minutes must be a positive number, got {self.minutes!r}")
-        if self.ppo.n_steps < 1 or self.ppo.batch_size < 2 or self.ppo.n_epochs < 1:
-            raise ValueError("ppo.n_steps and ppo.n_epochs must be >= 1 and ppo.batch_size >= 2")
+            check_int(name, getattr(self, name), 1)
+        if self.episodes is not None:
+            check_int("episodes", self.episodes, 1)
+        check_real("minutes", self.minutes, 0.0, low_open=True, optional=True)
+        for name, section_cls in self.SECTIONS.items():
+            if not isinstance(getattr(self, name), section_cls):
+                raise ValueError(f"{name} must be a table of {section_cls.__name__} settings, "
+                                 f"got {getattr(self, name)!r}")
+        if self.n_envs * self.ppo.n_steps < 2:  # SB3 normalises advantages over the rollout: >= 2 samples
+            raise ValueError(f"n_envs * ppo.n_steps must be >= 2, got {self.n_envs} * {self.ppo.n_steps}")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready)."""
@@ -115,11 +182,15 @@ class RunConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]):
         """Build from a plain dict, rejecting unknown keys at every level (``"none"`` in ``ppo`` is None)."""
+        if not isinstance(d, dict):
+            raise ValueError(f"a config must be a table of settings, got {type(d).__name__} {d!r}")
         d = dict(d)
         reject_unknown(cls, d, "")
         sections = {}
         for name, section_cls in cls.SECTIONS.items():
             values = d.pop(name, {})
+            if not isinstance(values, dict):
+                raise ValueError(f"{name} must be a table (section) of settings, got {values!r}")
             reject_unknown(section_cls, values, name + ".")
             if name == "ppo":
                 values = {k: (None if isinstance(v, str) and v.lower() == "none" else v) for k, v in values.items()}
@@ -142,7 +213,15 @@ class TrainConfig(RunConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.cg_config()  # validates the cg section
+        if not isinstance(self.cg, dict):
+            raise ValueError(f"cg must be a table (section) of settings, got {self.cg!r}")
+        cg = self.cg_config()  # validates the cg section
+        from cg_envs import get_entry
+
+        try:  # and the env's own fields, before any env is built
+            get_entry(self.env).load_config_cls().from_kwargs(**cg.env_kwargs)
+        except ValueError as exc:
+            raise ValueError(f"cg.env_kwargs: {exc}") from None
 
     def cg_config(self) -> CGConfig:
         """The resolved CG configuration of this run."""
@@ -174,6 +253,28 @@ def default_config_path(env: str) -> Path:
     return Path(str(resources.files("cg_agent") / "configs" / f"{env}.toml"))
 
 
+def preset_names() -> list[str]:
+    """Names of the embedded configs, usable as ``--config NAME`` (``aii``, ``hct``, the ``aii_small`` demo)."""
+    return sorted(Path(str(f)).stem for f in (resources.files("cg_agent") / "configs").iterdir()
+                  if str(f).endswith(".toml"))
+
+
+def config_file(env: str | None, path: str | None) -> Path:
+    """The config file a run reads: ``path`` (a TOML file, or the name of an embedded preset when no such file
+    exists), or else the embedded default of ``env``.
+
+    Raises:
+        ValueError: neither ``env`` nor ``path`` given, or an unknown env.
+    """
+    if path is None:
+        if env is None:
+            raise ValueError(f"give --env (aii or hct) or --config (a TOML file or one of {preset_names()})")
+        return default_config_path(env)
+    if not Path(path).exists() and path in preset_names():
+        return Path(str(resources.files("cg_agent") / "configs" / f"{path}.toml"))
+    return Path(path)
+
+
 def parse_override(text: str) -> tuple[list[str], Any]:
     """Parse ``section.key=value`` (value as a TOML literal, bare words as strings)."""
     if "=" not in text:
@@ -187,13 +288,14 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 
 def load_config(
-    env: str, path: str | None = None, overrides: list[str] | None = None, **top: Any
+    env: str | None, path: str | None = None, overrides: list[str] | None = None, **top: Any
 ) -> TrainConfig:
     """Resolve a run config: file (or the embedded default), then ``--set`` overrides, then ``top`` fields.
 
     Args:
-        env: benchmark name.
-        path: a TOML config file, or None for the embedded default of ``env``.
+        env: benchmark name; None takes the file's ``env`` (which it must then name).
+        path: a TOML config file or an embedded preset name (``preset_names()``), or None for the embedded
+            default of ``env``.
         overrides: ``section.key=value`` strings.
         **top: top-level fields given on the command line (``None`` values are ignored).
 
@@ -201,8 +303,11 @@ def load_config(
         ValueError: unknown keys, bad values, or an unreadable file.
         FileNotFoundError: the config file does not exist.
     """
-    file = Path(path) if path is not None else default_config_path(env)
-    return TrainConfig.from_dict(resolve_config_data(file, overrides, env=env, **top))
+    file = config_file(env, path)
+    data = resolve_config_data(file, overrides, env=env, **top)
+    if "env" not in data:
+        raise ValueError(f"config file {file} names no env: give --env (aii or hct)")
+    return TrainConfig.from_dict(data)
 
 
 def resolve_config_data(file: Path, overrides: list[str] | None, **top: Any) -> dict[str, Any]:
@@ -212,15 +317,26 @@ def resolve_config_data(file: Path, overrides: list[str] | None, **top: Any) -> 
         ValueError: invalid TOML, or an override that descends into a non-section.
         FileNotFoundError: the file does not exist.
     """
+    if file.is_dir():
+        raise ValueError(f"config file {file} is a directory, not a TOML file")
     try:
         data = tomllib.loads(file.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"config file {file} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"config file {file} is not a text (TOML) file") from None
+    except OSError as exc:
+        raise ValueError(f"cannot read config file {file}: {exc.strerror or exc}") from None
+    given = {k: v for k, v in top.items() if v is not None}  # what the command line names
     for key in ("env", "method"):  # what the command line names wins over the file
-        if top.get(key) is not None:
+        if key in given:
             data[key] = top.pop(key)
     for text in overrides or []:
         keys, value = parse_override(text)
+        # a flag and a --set of the same field must agree: silently preferring one hides a mistake
+        if len(keys) == 1 and keys[0] in given and given[keys[0]] != value:
+            flag = "the baseline name" if keys[0] == "method" else f"--{keys[0]} {given[keys[0]]}"
+            raise ValueError(f"--set {text!r} conflicts with {flag}: give it once")
         node = data
         for k in keys[:-1]:
             node = node.setdefault(k, {})

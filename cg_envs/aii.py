@@ -10,7 +10,7 @@ sparse: nothing until the episode ends, then +1 (all landmarks survived) or -1 (
 | Action space | ``Box(-1, 1, (3,), float32)`` per hunter: a force direction; norm > 1 is scaled to 1 |
 | Observation space | ``Box(-inf, inf, (obs_dim,), float32)``; obs_dim = 7 + 6(H-1) + 7I + 7L = 168 |
 | State space | ``Box(-inf, inf, (6H + 7I + 4L + 1,), float32)`` = 150 |
-| Parallel API | yes (native); AEC through PettingZoo's ``parallel_to_aec`` |
+| Parallel API | yes (native); AEC through PettingZoo's ``parallel_to_aec``, each action checked as it is given |
 
 ### Entities and dynamics
 * ``n_hunters=15`` hunters (agents), ``n_invaders=5`` scripted invaders, ``n_landmarks=6`` static landmarks.
@@ -73,11 +73,10 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from cg_envs.core.aii_sim import AIIConfig, AIISim
-from cg_envs.parallel_view import BatchedParallelEnv
+from cg_envs.parallel_view import BatchedParallelEnv, ValidatingAECWrapper
 
 
 class AIIParallelEnv(BatchedParallelEnv):
@@ -104,9 +103,9 @@ def parallel_env(**kwargs: Any) -> AIIParallelEnv:
     return AIIParallelEnv(**kwargs)
 
 
-def raw_env(**kwargs: Any) -> parallel_to_aec_wrapper:
-    """AII as an AEC env without the order-enforcing wrapper."""
-    return parallel_to_aec_wrapper(AIIParallelEnv(**kwargs))
+def raw_env(**kwargs: Any) -> ValidatingAECWrapper:
+    """AII as an AEC env without the order-enforcing wrapper (a bad action is refused when given)."""
+    return ValidatingAECWrapper(AIIParallelEnv(**kwargs))
 
 
 def env(**kwargs: Any) -> OrderEnforcingWrapper:

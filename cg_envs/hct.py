@@ -11,7 +11,8 @@ destroyed. Rewards are sparse: +0.1 when a cargo starts moving, +0.1 when it is 
 | Action space | ``Box(-1, 1, (dim,), float32)`` per worker (``dim=2``); norm > 1 is scaled to 1 |
 | Observation space | ``Box(-inf, inf, (obs_dim,), float32)``, obs_dim = 2d + C + 1 + C(d+4) + Cd + (N-1)(d+2) = 237 |
 | State space | ``Box(-inf, inf, (state_dim,), float32)``, the global entity table (see ``HCTSim.state``) |
-| Parallel API | yes (native); AEC through PettingZoo's ``parallel_to_aec`` |
+| Parallel API | yes (native); AEC through PettingZoo's ``parallel_to_aec``, each action checked as it is given |
+| Actions of workers that have left | accepted and ignored (see below); a name outside ``possible_agents`` raises |
 
 ### Where we follow the reference code over the paper's text
 * Planar (``dim=2``) by default as in the reference experiments; the paper's text says 3-D (``dim=3``).
@@ -42,6 +43,14 @@ free worker at your own position). The exact offsets are in :mod:`cg_envs.core.h
 * Success: every cargo delivered: +1 (the maximum return is ``0.2 C + 1 = 1.8``).
 * Failure: ``max_cycles=150`` steps with a cargo undelivered (the cargo leaks).
 * The last step's infos hold ``is_success``.
+* Workers leave one cargo at a time, so the episode does not end when the first agent is done: a wrapper
+  must end it when ``agents`` is empty (TorchRL: ``done_on_any=False``), or the +1 is never reached.
+
+### Actions of workers that have left
+``step`` needs an action for every worker in ``agents``. An action for a worker that was destroyed earlier
+(in ``possible_agents`` but not in ``agents``) is accepted and ignored, whatever its value: wrappers that
+keep a fixed agent set (TorchRL's ``PettingZooWrapper`` with ``use_mask=True``) send one for every possible
+agent. A name outside ``possible_agents`` raises ``ValueError``, as does a missing live worker.
 
 ### Arguments (keyword-only; unknown or out-of-range values raise ``ValueError``)
 Every field of :class:`cg_envs.core.hct_sim.HCTConfig` (``n_workers``, ``n_cargos``, ``dim``, ``max_cycles``,
@@ -59,11 +68,10 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from cg_envs.core.hct_sim import HCTConfig, HCTSim
-from cg_envs.parallel_view import BatchedParallelEnv
+from cg_envs.parallel_view import BatchedParallelEnv, ValidatingAECWrapper
 
 
 class HCTParallelEnv(BatchedParallelEnv):
@@ -90,9 +98,9 @@ def parallel_env(**kwargs: Any) -> HCTParallelEnv:
     return HCTParallelEnv(**kwargs)
 
 
-def raw_env(**kwargs: Any) -> parallel_to_aec_wrapper:
-    """HCT as an AEC env without the order-enforcing wrapper."""
-    return parallel_to_aec_wrapper(HCTParallelEnv(**kwargs))
+def raw_env(**kwargs: Any) -> ValidatingAECWrapper:
+    """HCT as an AEC env without the order-enforcing wrapper (a bad action is refused when given)."""
+    return ValidatingAECWrapper(HCTParallelEnv(**kwargs))
 
 
 def env(**kwargs: Any) -> OrderEnforcingWrapper:

@@ -8,6 +8,10 @@ Choices a user may meet:
 * Actions may be any real dtype (float32, float64, int) and shape ``(act_dim,)``; a NaN/inf, a complex,
   string or object dtype, a wrong shape, or a missing/unknown agent key raises ``ValueError`` naming the agent,
   before anything changes (the env stays usable).
+* The dict must hold every live agent (``agents``). It may also hold agents that have left (in
+  ``possible_agents`` but no longer in ``agents``, e.g. delivered HCT workers): their actions are accepted and
+  ignored, whatever their value, as wrappers that keep a fixed set of agents (TorchRL's ``PettingZooWrapper``)
+  send them. A name that is not in ``possible_agents`` is refused.
 * ``step`` before ``reset`` or after the episode ended raises ``RuntimeError``.
 * Every agent acting in a step gets the same team reward. Agents that leave (HCT workers destroyed on
   delivery) are ``terminated`` in that step's dicts and are gone from ``agents`` afterwards.
@@ -23,8 +27,9 @@ import gymnasium
 import numpy as np
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from cg_envs.core.batched import BatchedSim
+from cg_envs.core.batched import ACTION_KINDS, BatchedSim, action_fault
 
 
 class BatchedParallelEnv(ParallelEnv, EzPickle):
@@ -112,15 +117,23 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
         if len(actions) != len(agents) or actions.keys() != set(agents):
-            missing = sorted(set(agents) - actions.keys(), key=self.agent_name_mapping.get)
-            unknown = sorted(str(k) for k in actions.keys() - set(agents))
-            raise ValueError(
-                f"actions must hold exactly the live agents; missing: {missing}, unknown or not alive: {unknown}"
-            )
+            # an agent that has left (in possible_agents, not in agents) may still be sent an action, which is
+            # ignored unread: TorchRL's PettingZooWrapper, for one, sends an action for every possible agent
+            live = set(agents)
+            missing = sorted(live - actions.keys(), key=self.agent_name_mapping.get)
+            unknown = sorted(str(k) for k in actions.keys() - live if k not in self.agent_name_mapping)
+            if missing or unknown:
+                raise ValueError(
+                    "actions must hold every live agent (actions of agents that have left are ignored); "
+                    f"missing: {missing}, unknown: {unknown}"
+                )
         d = self.sim.act_dim
         try:
-            stacked = np.asarray([actions[a] for a in agents])
-            ok = stacked.shape == (len(agents), d) and stacked.dtype.kind in "fiu"
+            values = [np.asarray(actions[a]) for a in agents]
+            # the dtype rule per action, as the core applies it: stacking would turn a bool row into floats
+            ok = all(v.dtype.kind in ACTION_KINDS for v in values)
+            stacked = np.asarray(values) if ok else None
+            ok = ok and stacked.shape == (len(agents), d)
         except (ValueError, TypeError):
             ok = False
         if not ok or not np.isfinite(stacked).all():
@@ -134,19 +147,19 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
 
     def _raise_bad_action(self, actions: dict[str, Any], agents: list[str]) -> None:
         """Find the first bad action and raise a ``ValueError`` that names its agent and the fault."""
-        d = self.sim.act_dim
         for a in agents:
-            try:
-                value = np.asarray(actions[a])
-            except (ValueError, TypeError) as exc:
-                raise ValueError(f"action of {a} is not an array of numbers: {exc}") from None
-            if value.dtype.kind not in "fiu":
-                raise ValueError(f"action of {a} must be real numbers (float or int dtype), got dtype {value.dtype}")
-            if value.shape != (d,):
-                raise ValueError(f"action of {a} must have shape ({d},), got {value.shape}")
-            if not np.isfinite(value).all():
-                raise ValueError(f"action of {a} must be finite, got {value}")
+            self.check_action(a, actions[a])
         raise ValueError("actions could not be stacked into an array")  # unreachable unless numpy changes
+
+    def check_action(self, agent: str, action: Any) -> None:
+        """Raise ``ValueError`` naming ``agent`` if ``action`` breaks the rule of ``step`` (and of the core).
+
+        The AEC env calls this for each action as it is given, so a bad one is refused at once and can be
+        retried, instead of failing (under another agent's name) when the last agent acts.
+        """
+        fault = action_fault(action, self.sim.act_dim)
+        if fault is not None:
+            raise ValueError(f"action of {agent} {fault}")
 
     def state(self) -> np.ndarray:
         """Global entity table of the current episode, shape ``(state_dim,)`` float32."""
@@ -175,3 +188,20 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
 
             close_window(self._window)
             self._window = None
+
+
+class ValidatingAECWrapper(parallel_to_aec_wrapper):
+    """PettingZoo's ``parallel_to_aec`` over a ``BatchedParallelEnv``, checking each action when it is given.
+
+    PettingZoo's wrapper stores each agent's action and validates nothing until the last agent acts; then a
+    bad early action fails under whichever agent the parallel env names first, and every retry fails until
+    ``reset()``. Here a bad action raises ``ValueError`` naming the acting agent, nothing is stored, the turn
+    stays with that agent and a corrected action can be given.
+    """
+
+    def step(self, action: Any) -> None:
+        """Act for ``agent_selection``; ``None`` for an agent that is done (PettingZoo's dead step)."""
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            self.env.check_action(agent, action)
+        super().step(action)

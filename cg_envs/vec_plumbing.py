@@ -11,7 +11,15 @@ from typing import Any
 
 
 class SharedCoreVecEnvMixin:
-    """``close``, ``get_attr``, ``set_attr``, ``env_method``, ``env_is_wrapped`` for one shared core."""
+    """``seed``, ``close``, ``get_attr``, ``set_attr``, ``env_method``, ``env_is_wrapped`` for one shared core."""
+
+    def seed(self, seed: int | None = None):
+        """SB3's ``VecEnv.seed`` (the next ``reset`` seeds slot ``b`` with ``seed + b``), checking ``seed`` now
+        rather than at that ``reset``, where the error would point at the wrong call."""
+        from cg_envs.core.batched import check_seed
+
+        check_seed(seed)
+        return super().seed(seed)
 
     def close(self) -> None:
         """Nothing to release (no subprocesses)."""

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
-from cg_agent.compare import CompareError, compare, mean_ci
+from cg_agent.compare import CompareError, compare, group_runs, markdown_table, table_rows
 from cg_agent.run_dir import EVAL_COLUMNS
 
 
@@ -31,19 +30,26 @@ def fake_run(root: Path, env: str, method: str, seed: int, finals: float, steps:
     return run
 
 
-def test_table_means_and_cis_equal_hand_computed(tmp_path):
+def test_table_iqm_cis_and_per_seed_values_by_hand(tmp_path):
     runs = [fake_run(tmp_path, "aii", "cg_marl", s, v) for s, v in enumerate([0.9, 0.8, 1.0])]
     runs.append(fake_run(tmp_path, "aii", "ippo", 0, 0.1))
     rows = compare(runs, tmp_path / "out")
     cg = next(r for r in rows if r["method"] == "cg_marl")
-    sd = math.sqrt(((0.9 - 0.9) ** 2 + (0.8 - 0.9) ** 2 + (1.0 - 0.9) ** 2) / 2)  # = 0.1
-    assert cg["success"] == pytest.approx(0.9)
-    assert cg["success_ci"] == pytest.approx(4.303 * sd / math.sqrt(3))
+    assert cg["success"] == pytest.approx(0.9) and cg["success_sd"] == pytest.approx(0.1)
+    assert cg["success_iqm"] == pytest.approx(0.9)  # 3 seeds: nothing trimmed
+    lo, hi = cg["success_iqm_ci"]
+    assert 0.8 <= lo < 0.9 < hi <= 1.0
+    assert cg["success_per_seed"] == {0: 0.9, 1: 0.8, 2: 1.0}
     assert cg["minutes"] == pytest.approx(2.0)  # 1, 2, 3 minutes
+    assert cg["success_poi"] is None  # the reference itself
     ippo = next(r for r in rows if r["method"] == "ippo")
-    assert ippo["seeds"] == 1 and ippo["success_ci"] == 0.0
+    assert ippo["seeds"] == 1 and ippo["success_sd"] is None and ippo["success_iqm_ci"] == [0.1, 0.1]
+    assert ippo["success_poi"] == [1.0, 1.0, 1.0]  # every cg_marl seed beats ippo's one seed
     text = (tmp_path / "out" / "comparison.md").read_text()
-    assert "| aii | cg_marl | 3 | 90.0% +- 24.8% |" in text
+    assert f"| aii | cg_marl | 3 | 90.0% [{lo:.1%}, {hi:.1%}] | 90.0% +- 10.0% |  |" in text
+    assert "| aii | ippo | 1 | 10.0% [10.0%, 10.0%] | 10.0% | 1.00 [1.00, 1.00] |" in text
+    assert "| aii | cg_marl | s0 90.0%, s1 80.0%, s2 100.0% | s0 0.800, s1 0.600, s2 1.000 |" in text
+    assert json.loads((tmp_path / "out" / "stats.json").read_text())[0]["success_iqm"] == pytest.approx(0.9)
     data = json.loads((tmp_path / "out" / "marl_eval.json").read_text())
     run0 = data["aii"]["aii"]["cg_marl"]["run_0"]
     assert run0["step_1"] == {"step_count": 1000, "elapsed_time": 60.0, "win_rate": [0.9], "return": [0.8]}
@@ -51,10 +57,30 @@ def test_table_means_and_cis_equal_hand_computed(tmp_path):
     assert (tmp_path / "out" / "curves.png").stat().st_size > 1000
 
 
-def test_mean_ci_by_hand():
-    assert mean_ci([1.0]) == (1.0, 0.0)
-    m, h = mean_ci([0.0, 1.0])
-    assert m == 0.5 and h == pytest.approx(12.706 * math.sqrt(0.5) / math.sqrt(2))
+def test_iqm_of_five_seeds_trims_the_extremes_and_per_seed_values_are_left_out(tmp_path):
+    finals = [0.0, 0.5, 0.6, 0.7, 1.0]
+    runs = [fake_run(tmp_path, "hct", "cg_marl", s, v) for s, v in enumerate(finals)]
+    (row,) = compare(runs, tmp_path / "out")
+    assert row["success_iqm"] == pytest.approx(0.6)  # drop 0.0 and 1.0: mean of 0.5, 0.6, 0.7
+    assert row["success"] == pytest.approx(0.56)
+    lo, hi = row["success_iqm_ci"]
+    assert lo < row["success_iqm"] < hi
+    assert "per seed" not in (tmp_path / "out" / "comparison.md").read_text()
+
+
+@pytest.mark.parametrize("theirs, expected", [([0.1, 0.2], 1.0), ([0.5, 0.5], 0.5), ([0.8, 0.9], 0.0)])
+def test_probability_of_improvement_over_the_reference(tmp_path, theirs, expected):
+    ours = [fake_run(tmp_path, "aii", "cg_marl", s, 0.5 if expected == 0.5 else v)
+            for s, v in enumerate([0.6, 0.7])]
+    others = [fake_run(tmp_path, "aii", "mappo", s, v) for s, v in enumerate(theirs)]
+    groups = group_runs(ours + others)  # the table without the (slow) curves
+    rows = table_rows(groups)
+    mappo = next(r for r in rows if r["method"] == "mappo")
+    assert mappo["success_poi"][0] == expected
+    assert f"| {expected:.2f} [" in markdown_table(rows)
+    swapped = next(r for r in table_rows(groups, reference="mappo") if r["method"] == "cg_marl")
+    assert swapped["success_poi"][0] == 1.0 - expected
+    assert "P(mappo > method)" in markdown_table(rows, reference="mappo")
 
 
 def test_missing_and_mismatched_runs(tmp_path):

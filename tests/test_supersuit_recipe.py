@@ -144,6 +144,18 @@ def test_stock_black_death_never_ends_the_episode():
         stock.step(actions)
 
 
+def test_stock_concat_vec_env_cannot_be_seeded():
+    """SuperSuit 3.9.3-3.11.0 with SB3 2.9: the SB3 vector env has no working ``seed`` (the recipe's second fix)."""
+    par = get_entry("hct").load_module().parallel_env(**HCT_SMALL)
+    stock = supersuit.concat_vec_envs_v1(supersuit.pettingzoo_env_to_vec_env_v1(supersuit.black_death_v3(par)), 1,
+                                         num_cpus=0, base_class="stable_baselines3")
+    with pytest.raises(AttributeError, match="'ConcatVecEnv' object has no attribute 'seed'"):
+        stock.seed(0)
+    fixed = supersuit_vec_env("hct", 1, **HCT_SMALL)
+    assert fixed.seed(0) == [0] * HCT_SMALL["n_workers"]
+    np.testing.assert_array_equal(fixed.reset()[0], par.reset(seed=0)[0]["worker_0"])
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="unknown env"):
         supersuit_vec_env("mpe", 2)

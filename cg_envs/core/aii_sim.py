@@ -15,6 +15,7 @@ from cg_envs.core.batched import (
     StepResult,
     check_positive_int,
     check_range,
+    coerce_config,
     validate_config_kwargs,
 )
 from cg_envs.core.kinematics import clip_unit_norm, integrate, pairwise_sq_dist, sq_norm
@@ -120,7 +121,7 @@ class AIISim(BatchedSim):
                    "bonus_paid", "hold_count")
 
     def __init__(self, config: AIIConfig | None = None, n_envs: int = 1) -> None:
-        self.config = cfg = config if config is not None else AIIConfig()
+        self.config = cfg = coerce_config(config, AIIConfig)  # a dict of fields is accepted too
         self.n_agents = H = cfg.n_hunters
         I, L = cfg.n_invaders, cfg.n_landmarks  # noqa: E741 (entity-count names from the paper)
         self.max_cycles = cfg.max_cycles

@@ -12,8 +12,9 @@ never per step. ``step`` is fully vectorised.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, fields
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -62,9 +63,58 @@ def check_range(name: str, value: object, low: float, high: float, *, low_open: 
         raise ValueError(f"{name} must be a number in {bracket}{low}, {high}], got {value!r}")
 
 
-def _check_seed(seed: object) -> None:
+ACTION_KINDS = "fiu"
+"""numpy dtype kinds an action may have: float, signed or unsigned int. Not bool (a flag is not a force),
+complex, string or object. The core and the PettingZoo views apply this one rule."""
+
+
+def action_fault(value: Any, act_dim: int) -> str | None:
+    """What is wrong with one agent's action, as the end of a sentence, or None if it is valid.
+
+    Args:
+        value: the action (anything array-like).
+        act_dim: the action dimension.
+    """
+    try:
+        value = np.asarray(value)
+    except (ValueError, TypeError) as exc:
+        return f"is not an array of numbers: {exc}"
+    if value.dtype.kind not in ACTION_KINDS:
+        return f"must be real numbers (float or int dtype), got dtype {value.dtype}"
+    if value.shape != (act_dim,):
+        return f"must have shape ({act_dim},), got {value.shape}"
+    if not np.isfinite(value).all():
+        return f"must be finite, got {value}"
+    return None
+
+
+def check_seed(seed: object) -> None:
+    """Raise ``ValueError`` unless ``seed`` is None or an integer >= 0 (the seeds every core accepts)."""
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
         raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+
+
+def coerce_config(config: Any, cls: type) -> Any:
+    """A core's config: ``None`` gives the defaults, a dict its keyword arguments, an instance itself.
+
+    Raises:
+        ValueError: unknown or invalid fields (from ``cls.from_kwargs``), or any other type.
+    """
+    if config is None:
+        return cls()
+    if isinstance(config, cls):
+        return config
+    if isinstance(config, dict):
+        return cls.from_kwargs(**config)
+    raise ValueError(f"config must be {cls.__name__}, a dict of its fields or None, got {type(config).__name__}")
+
+
+def physical_memory() -> int | None:
+    """Bytes of physical memory of this machine, or None where the OS does not say."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
 
 
 class BatchedSim:
@@ -91,6 +141,7 @@ class BatchedSim:
 
     def __init__(self, n_envs: int) -> None:
         check_positive_int("n_envs", n_envs)
+        self._check_memory(int(n_envs))
         self.n_envs = int(n_envs)
         self.t = np.zeros(self.n_envs, dtype=np.int64)
         self.done = np.ones(self.n_envs, dtype=bool)
@@ -98,18 +149,34 @@ class BatchedSim:
         self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(self.n_envs)]
         self._has_reset = False
 
+    def slot_nbytes(self) -> int:
+        """A lower bound on the bytes one slot needs: its observation, state and scratch buffers (float32)."""
+        return 4 * (4 * self.n_agents * self.obs_dim + 2 * self.state_dim) + 1024  # + generator and small arrays
+
+    def _check_memory(self, n_envs: int) -> None:
+        """Refuse, before allocating anything, a slot count whose buffers cannot fit in this machine's memory
+        (otherwise creating the per-slot generators alone runs for minutes before the allocation fails)."""
+        need, have = n_envs * self.slot_nbytes(), physical_memory()
+        if have is not None and need > have:
+            raise ValueError(f"n_envs={n_envs} needs at least {need / 2**30:.1f} GiB for the simulation's buffers; "
+                             f"this machine has {have / 2**30:.1f} GiB")
+
     # ----------------------------------------------------------------------------------------- seeding
     def seed(self, seed: int | None) -> None:
         """Re-create every slot's generator: slot ``b`` from ``seed + b`` (fresh entropy if ``None``)."""
-        _check_seed(seed)
+        check_seed(seed)
         self.rngs = [seeding.np_random(None if seed is None else int(seed) + b)[0] for b in range(self.n_envs)]
 
     def seed_slots(self, seeds: list[int | None]) -> None:
-        """Re-create each slot's generator from its own seed (``None`` keeps that slot's generator)."""
+        """Re-create each slot's generator from its own seed (``None`` keeps that slot's generator).
+
+        Every seed is checked before any generator changes.
+        """
         if len(seeds) != self.n_envs:
             raise ValueError(f"need one seed per slot ({self.n_envs}), got {len(seeds)}")
+        for seed in seeds:
+            check_seed(seed)
         for b, seed in enumerate(seeds):
-            _check_seed(seed)
             if seed is not None:
                 self.rngs[b] = seeding.np_random(int(seed))[0]
 
@@ -124,17 +191,37 @@ class BatchedSim:
         """Start a new episode in the given slots, drawing from their own generators.
 
         Args:
-            slots: slot indices, shape ``(S,)`` int (or a boolean mask of shape ``(B,)``).
+            slots: distinct slot indices in ``[0, B)``, shape ``(S,)`` int (or a boolean mask of shape ``(B,)``).
+
+        Raises:
+            ValueError: a mask of another length, indices out of range, repeated or not integers; nothing is
+                reset then.
         """
-        slots = np.asarray(slots)
-        if slots.dtype == bool:
-            slots = np.flatnonzero(slots)
+        slots = self._check_slots(slots)
         for b in slots.tolist():  # one generator per slot; once per episode, not per step
             self._reset_slot(b, self.rngs[b])
         self.t[slots] = 0
         self.done[slots] = False
         self.alive[slots] = True
         self._has_reset = True
+
+    def _check_slots(self, slots: Any) -> np.ndarray:
+        """``slots`` as distinct int64 indices, validated before anything acts on them."""
+        slots = np.asarray(slots)
+        if slots.dtype == bool:
+            if slots.shape != (self.n_envs,):
+                raise ValueError(f"a boolean slot mask must have shape ({self.n_envs},), got {slots.shape}")
+            return np.flatnonzero(slots)
+        if slots.size == 0:
+            return np.zeros(0, dtype=np.int64)
+        if slots.ndim != 1 or slots.dtype.kind not in "iu":
+            raise ValueError(f"slots must be a 1-D array of integer indices or a boolean mask, got {slots.dtype} "
+                             f"{slots.shape}")
+        if slots.min() < 0 or slots.max() >= self.n_envs:
+            raise ValueError(f"slot indices must be in [0, {self.n_envs}), got {slots.tolist()[:10]}")
+        if np.unique(slots).size != slots.size:  # a repeat would draw twice from that slot's generator
+            raise ValueError(f"slot indices must be distinct, got {slots.tolist()[:10]}")
+        return slots.astype(np.int64, copy=False)
 
     def _reset_slot(self, b: int, rng: np.random.Generator) -> None:
         raise NotImplementedError
@@ -191,7 +278,7 @@ class BatchedSim:
         expected = (self.n_envs, self.n_agents, self.act_dim)
         if actions.shape != expected:
             raise ValueError(f"actions must have shape {expected} (B, N, act_dim), got {actions.shape}")
-        if actions.dtype.kind not in "fiu":
+        if actions.dtype.kind not in ACTION_KINDS:
             raise ValueError(f"actions must be real numbers (float or int dtype), got dtype {actions.dtype}")
         finite = np.isfinite(actions)
         if not finite.all():

@@ -107,6 +107,7 @@ from cg_envs.core.batched import (
     StepResult,
     check_positive_int,
     check_range,
+    coerce_config,
     validate_config_kwargs,
 )
 from cg_envs.core.kinematics import clip_unit_norm, integrate, unit
@@ -158,7 +159,7 @@ class HCTConfig:
     def __post_init__(self) -> None:
         for name in ("n_workers", "n_cargos", "max_cycles"):
             check_positive_int(name, getattr(self, name))
-        if isinstance(self.dim, bool) or self.dim not in (2, 3):
+        if isinstance(self.dim, bool) or not isinstance(self.dim, (int, np.integer)) or self.dim not in (2, 3):
             raise ValueError(f"dim must be 2 or 3, got {self.dim!r}")
         check_range("weight_fraction", self.weight_fraction, 0.0, 1.0, low_open=True)
         check_range("damping", self.damping, 0.0, 1.0)
@@ -266,7 +267,7 @@ class HCTSim(BatchedSim):
                    "cargo_weight", "cargo_count", "cargo_started", "cargo_delivered", "dest_pos")
 
     def __init__(self, config: HCTConfig | None = None, n_envs: int = 1) -> None:
-        self.config = cfg = config if config is not None else HCTConfig()
+        self.config = cfg = coerce_config(config, HCTConfig)  # a dict of fields is accepted too
         self.n_agents = N = cfg.n_workers
         self.act_dim = d = cfg.dim
         self.obs_dim = cfg.obs_dim

@@ -44,9 +44,17 @@ def clip_unit_norm(u: np.ndarray) -> np.ndarray:
         A new array of the same shape, float64, every row with norm <= 1.
     """
     u = np.asarray(u, dtype=np.float64)
-    norm = np.sqrt(sq_norm(u))
+    with np.errstate(over="ignore"):  # overflow is handled below
+        norm = np.sqrt(sq_norm(u))
     scale = np.where(norm > 1.0, 1.0 / np.maximum(norm, 1e-300), 1.0)
-    return u * scale[..., None]
+    out = u * scale[..., None]
+    if not np.isfinite(norm).all():
+        # a finite component above ~1e154 overflows the squared norm to inf, and 1/inf would zero the force:
+        # divide those rows by their largest |component| first (their norm is far above 1, so they get unit norm)
+        big = ~np.isfinite(norm)
+        v = u[big] / np.abs(u[big]).max(axis=-1, keepdims=True)
+        out[big] = v / np.sqrt(sq_norm(v))[..., None]
+    return out
 
 
 def unit(v: np.ndarray, eps: float = 1e-12) -> np.ndarray:

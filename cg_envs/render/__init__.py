@@ -1,8 +1,10 @@
-"""Pure-numpy renderers of the two benchmarks, and the human-mode window.
+"""Renderers of the two benchmarks (drawn with Pillow), their shared palette, and the human-mode window.
 
-``render_aii`` and ``render_hct`` return ``(H, W, 3) uint8`` frames (legends in their modules' docstrings);
-``raster`` holds the drawing primitives; ``human`` shows frames in a matplotlib window, importing matplotlib
-only when called, so importing this package pulls in numpy alone.
+``render_aii`` and ``render_hct`` return ``(H, W, 3) uint8`` frames with a legend in the frame (colours
+and layout in their modules' docstrings); ``palette`` holds every colour, shared with the Cooperation Graph
+pictures of ``cg_agent``; ``canvas`` the Pillow drawing helpers; ``human`` shows frames in a matplotlib
+window. Pillow and matplotlib are imported only when a frame is drawn or shown, so importing this package
+pulls in numpy alone.
 """
 
 from cg_envs.render.aii_render import render_aii

@@ -1,27 +1,29 @@
-"""AII frames: a top view (x-y) and a side view (x-z) side by side, pure numpy.
+"""AII frames: a top view (x-y) and a side view (x-z) side by side, drawn with Pillow.
 
 Layout of an ``(size, 2 * size, 3)`` uint8 frame: a time bar across the top rows (filled to
 ``t / max_cycles``); under it two square panels showing the world window ``[-e, e]`` with
 ``e = max(clear_distance, invader_spawn_max) + 0.16`` (4.6 for the defaults). The left panel looks down the
 z axis (x to the right, y up); the right panel looks along +y (x to the right, z up). Within each panel the
 discs are painted in depth order: higher z on top in the top view, smaller y (nearer) on top in the side view.
-Labels ``TOP X-Y``, ``SIDE X-Z`` and ``T <t>/<max_cycles>`` are drawn in a 3x5 pixel font.
+Panel titles ``top view (x-y)`` / ``side view (x-z)`` and ``t = <t>/<max_cycles>`` are written in the
+panels; each panel's bottom-left corner holds a legend (entities on the left, circles on the right), drawn
+under the entities so that it never hides one.
 
-Colour legend (RGB):
+Colours (all from ``cg_envs.render.palette``, qualitative tab10 values):
 
-* background ``(250,250,250)``; axes through the origin ``(225,225,225)``; panel border and unit ticks
-  ``(90,90,90)``; the clear-distance circle (beyond it on every invader, the threat is cleared), faint
-  ``(200,215,235)``.
-* hunter: blue disc ``(35,90,215)``, radius 4 px at size 512 (sizes scale with ``size``).
-* hunter holding an invader (within ``hold_radius``): cyan disc ``(0,200,255)`` with a black ring.
-* invader: red disc ``(215,35,35)``, radius 5 px, plus a red rim drawn over everything (so a held invader
-  stays visible under its hunters).
-* hold-radius circle around each invader, coloured by how many hunters hold it: 0 faint ``(240,195,195)``
-  1 px; 1 gold ``(235,185,0)``; 2 orange ``(245,120,0)``; >= 3 (pushed back) violet ``(150,40,210)``, 2 px.
-* landmark alive: green disc ``(40,160,70)``, radius 6 px, with a faint kill-radius circle ``(195,230,200)``.
-* landmark destroyed: dark grey disc ``(70,70,70)`` with a black cross, no kill-radius circle.
-* time bar fill: grey ``(110,110,110)`` while running, green ``(40,160,70)`` once won (threat cleared or
-  ``max_cycles`` survived), red ``(215,35,35)`` once a landmark is lost; track ``(225,225,225)``.
+* hunter: a disc, blue; a hunter holding an invader (within ``hold_radius``) cyan with a black ring. When
+  the caller passes ``agent_colors`` (the CG render: one colour per hunter, by cluster) every hunter is
+  drawn in its own colour and a holding hunter keeps it, with the black ring.
+* invader: a red disc with a red rim drawn over everything (a held invader stays visible under its
+  hunters), labelled ``I<k>``.
+* hold-radius circle around each invader, by how many hunters hold it: none faint, 1 light red,
+  2 dark red, >= 3 (pushed back) black and thicker.
+* landmark: a green disc labelled ``L<k>`` with a faint kill-radius circle; destroyed: dark grey with a
+  black cross, no kill-radius circle.
+* gathering points (only when passed, e.g. the CG targets): grey diamonds labelled ``G<k>``.
+* the clear-distance circle (beyond it on every invader, the threat is cleared): faint blue-grey.
+* time bar: grey while running, green once won (threat cleared or ``max_cycles`` survived), red once a
+  landmark is lost.
 
 Hold counts are computed from the positions shown (hunters within ``hold_radius``, inclusive), so a frame
 always agrees with itself; the sim's own ``hold_count`` is from the start of the last step.
@@ -34,66 +36,101 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cg_envs.render import raster
+from cg_envs.render import canvas, palette
+from cg_envs.render.canvas import Key
 
 if TYPE_CHECKING:
     from cg_envs.core.aii_sim import AIISim
 
-BACKGROUND = (250, 250, 250)
-AXES = (225, 225, 225)
-FRAME = (90, 90, 90)
-CLEAR_CIRCLE = (200, 215, 235)
-HUNTER = (35, 90, 215)
-HUNTER_HOLDING = (0, 200, 255)
-HOLDING_OUTLINE = (0, 0, 0)
-INVADER = (215, 35, 35)
-HOLD_RING = ((240, 195, 195), (235, 185, 0), (245, 120, 0), (150, 40, 210))
-"""Colour of the hold-radius circle for 0, 1, 2 and >= 3 holding hunters."""
-LANDMARK = (40, 160, 70)
-KILL_RING = (195, 230, 200)
+HUNTER = palette.AGENT
+HUNTER_HOLDING = palette.AGENT_BUSY
+HOLDING_OUTLINE = palette.BLACK
+INVADER = palette.TARGET_TYPES["invader"][0]
+LANDMARK = palette.TARGET_TYPES["landmark"][0]
+GATHER = palette.TARGET_TYPES["gather"][0]
 LANDMARK_DEAD = (70, 70, 70)
-DEAD_CROSS = (0, 0, 0)
-BAR_TRACK = (225, 225, 225)
-BAR_RUNNING = (110, 110, 110)
-BAR_WON = (40, 160, 70)
-BAR_LOST = (215, 35, 35)
-TEXT = (90, 90, 90)
+DEAD_CROSS = palette.BLACK
+HOLD_RING = ((235, 215, 215), palette.LIGHT[palette.RED], palette.blend(palette.RED, palette.BLACK, 0.45),
+             palette.BLACK)
+"""Colour of the hold-radius circle for 0, 1, 2 and >= 3 holding hunters."""
+KILL_RING = (195, 230, 200)
+INVADER_LABEL = palette.blend(INVADER, palette.BLACK, 0.3)
+LANDMARK_LABEL = palette.blend(LANDMARK, palette.BLACK, 0.3)
+GATHER_LABEL = palette.blend(GATHER, palette.BLACK, 0.3)
+CLEAR_CIRCLE = (200, 215, 235)
 
-_VIEWS = ((0, 1, "TOP X-Y"), (0, 2, "SIDE X-Z"))
-"""Per panel: world axis shown horizontally, world axis shown vertically, label."""
+_VIEWS = ((0, 1, "top view (x-y)"), (0, 2, "side view (x-z)"))
+"""Per panel: world axis shown horizontally, world axis shown vertically, title."""
 
 
-def _layout(size: int, extent: float) -> tuple[int, list[raster.Viewport]]:
+def _layout(size: int, extent: float) -> tuple[int, list[canvas.Viewport]]:
     """Time-bar height and the two panel viewports of a frame of height ``size``."""
     bar = max(3, round(6 * size / 512))
     side = size - bar
-    vps = [raster.Viewport(left=p * size + (size - side) // 2, top=bar, width=side, height=side,
+    vps = [canvas.Viewport(left=p * size + (size - side) // 2, top=bar, width=side, height=side,
                            lo=-extent, hi=extent) for p in range(2)]
     return bar, vps
 
 
-@lru_cache(maxsize=8)
-def _background(size: int, extent: float, clear_distance: float) -> np.ndarray:
-    """The static part of a frame (panels, axes, clear circle, labels); read-only, copied per frame."""
-    canvas = raster.new_canvas(size, 2 * size, BACKGROUND)
+def legend_keys(by_cluster: bool, gathering_points: bool) -> tuple[list[Key], list[Key]]:
+    """The rows of the two legends (left panel: entities; right panel: circles)."""
+    if by_cluster:
+        hunters = [Key("hunter, colour = its cluster", "disc", palette.CLUSTERS[:3]),
+                   Key("black ring: holding an invader", "disc", (palette.CLUSTERS[0],), HOLDING_OUTLINE, 2)]
+    else:
+        hunters = [Key("hunter", "disc", (HUNTER,)),
+                   Key("hunter holding an invader", "disc", (HUNTER_HOLDING,), HOLDING_OUTLINE, 2)]
+    things = [Key("invader Ik", "disc", (INVADER,)), Key("landmark Lk", "disc", (LANDMARK,)),
+              Key("landmark destroyed", "cross", (DEAD_CROSS,), width=2)]
+    if gathering_points:
+        things.append(Key("gathering point Gk", "diamond", (GATHER,)))
+    circles = [Key("hold radius, held by 0 / 1 / 2", "ring", HOLD_RING[:3], width=2),
+               Key(">= 3 hunters: pushed back", "ring", (HOLD_RING[3],), width=3),
+               Key("landmark kill radius", "ring", (KILL_RING,), width=2),
+               Key("clear distance", "ring", (CLEAR_CIRCLE,), width=2)]
+    return hunters + things, circles
+
+
+@lru_cache(maxsize=16)
+def _background(size: int, extent: float, clear_distance: float, legend: bool, by_cluster: bool,
+                gathering_points: bool):
+    """The static part of a frame (panels, axes, clear circle, titles, legends); copied per frame."""
+    image = canvas.new_image(2 * size, size)
+    draw = canvas.draw_on(image)
     _, vps = _layout(size, extent)
-    text_scale = max(1, round(2 * size / 512))
-    for vp, (_, _, label) in zip(vps, _VIEWS, strict=True):
-        raster.axis_frame(canvas, vp, FRAME, AXES)
+    px = canvas.text_px(size)
+    margin = round(0.4 * px)
+    for vp, (_, _, title) in zip(vps, _VIEWS, strict=True):
+        canvas.axis_frame(draw, vp)
         cx, cy = vp.to_px(0.0, 0.0)
-        raster.rings(canvas, cx, cy, clear_distance * vp.scale, CLEAR_CIRCLE)
-        raster.text(canvas, vp.left + 4 * text_scale, vp.top + 3 * text_scale, label, TEXT, text_scale)
-    canvas.flags.writeable = False
-    return canvas
+        canvas.ring(draw, float(cx), float(cy), clear_distance * vp.scale, CLEAR_CIRCLE)
+        canvas.text(draw, vp.left + margin, vp.top + margin, title, palette.INK, px)
+    if legend:
+        for vp, keys in zip(vps, legend_keys(by_cluster, gathering_points), strict=True):
+            canvas.legend(draw, vp.left + margin, vp.bottom - margin, keys, round(0.85 * px), anchor="lb")
+    return image
 
 
-def render_aii(sim: AIISim, b: int = 0, size: int = 512) -> np.ndarray:
+def _merge(x: list[float], y: list[float], labels: list[str]) -> list[tuple[tuple[float, float], str]]:
+    """Points that fall on the same pixel, drawn once with their labels joined (``G0,G3``)."""
+    spots: dict[tuple[int, int], tuple[tuple[float, float], list[str]]] = {}
+    for xi, yi, label in zip(x, y, labels, strict=True):  # a few gathering points
+        spots.setdefault((round(xi), round(yi)), ((xi, yi), []))[1].append(label)
+    return [(xy, ",".join(names)) for xy, names in spots.values()]
+
+
+def render_aii(sim: AIISim, b: int = 0, size: int = 512, *, agent_colors=None, gathering_points=None,
+               legend: bool = True) -> np.ndarray:
     """Draw slot ``b`` of an AII sim as a top view and a side view side by side (legend: module docstring).
 
     Args:
         sim: the batched AII core (``cg_envs.core.aii_sim.AIISim``) or any object with the same attributes.
         b: env slot to draw.
         size: frame height in pixels (>= 32); the frame is twice as wide.
+        agent_colors: optional ``(H, 3)`` RGB, one colour per hunter (the CG render: by cluster); by
+            default hunters are coloured by state (free / holding).
+        gathering_points: optional ``(P, 3)`` world points drawn as grey diamonds labelled ``G<k>``.
+        legend: draw the two legends.
 
     Returns:
         Shape ``(size, 2 * size, 3)`` uint8, a new array.
@@ -106,10 +143,17 @@ def render_aii(sim: AIISim, b: int = 0, size: int = 512) -> np.ndarray:
     invaders = np.asarray(sim.invader_pos[b], dtype=np.float64)  # (I, 3)
     landmarks = np.asarray(sim.landmark_pos[b], dtype=np.float64)  # (L, 3)
     alive = np.asarray(sim.landmark_alive[b], dtype=bool)  # (L,)
+    gather = np.zeros((0, 3)) if gathering_points is None else np.asarray(gathering_points, float).reshape(-1, 3)
+    n_l, n_i, n_h = len(landmarks), len(invaders), len(hunters)
+    if agent_colors is not None:
+        agent_colors = np.asarray(agent_colors, dtype=np.uint8)
+        if agent_colors.shape != (n_h, 3):
+            raise ValueError(f"agent_colors must have shape ({n_h}, 3), got {agent_colors.shape}")
     t = int(sim.t[b])
     clear = float(cfg.clear_distance)
     extent = max(clear, float(getattr(cfg, "invader_spawn_max", 0.0))) + 0.16
-    canvas = _background(size, extent, clear).copy()
+    image = _background(size, extent, clear, bool(legend), agent_colors is not None, len(gather) > 0).copy()
+    draw = canvas.draw_on(image)
 
     # holders: hunters within hold_radius of each invader, from the positions drawn
     diff = hunters[:, None, :] - invaders[None, :, :]
@@ -122,43 +166,60 @@ def render_aii(sim: AIISim, b: int = 0, size: int = 512) -> np.ndarray:
     cleared = bool((np.einsum("id,id->i", invaders, invaders) > clear**2).all())
     won = not lost and (cleared or t >= cfg.max_cycles)
     bar, vps = _layout(size, extent)
-    raster.time_bar(canvas, t / cfg.max_cycles, bar, BAR_LOST if lost else BAR_WON if won else BAR_RUNNING,
-                    BAR_TRACK)
-    text_scale = max(1, round(2 * size / 512))
-    label = f"T {t}/{cfg.max_cycles}"
-    w_text, _ = raster.text_size(label, text_scale)
-    right = vps[1].left + vps[1].width - 1
-    raster.text(canvas, right - w_text - 4 * text_scale, vps[1].top + 3 * text_scale, label, TEXT, text_scale)
+    canvas.time_bar(draw, 2 * size, t / cfg.max_cycles, bar,
+                    palette.LOST if lost else palette.WON if won else palette.RUNNING)
+    px = canvas.text_px(size)
+    margin = round(0.4 * px)
+    canvas.text(draw, vps[1].right - margin, vps[1].top + margin, f"t = {t}/{cfg.max_cycles}", palette.INK, px,
+                anchor="rt")
 
-    # per-entity styles, in the order landmarks, invaders, hunters
+    # per-entity styles, in the order gathering points, landmarks, invaders, hunters
     k = size / 512
     r_hunter, r_invader, r_landmark = max(2.0, 4.0 * k), max(2.5, 5.0 * k), max(3.0, 6.0 * k)
     lw = max(1, round(2 * k))
-    n_l, n_i, n_h = len(landmarks), len(invaders), len(hunters)
     every = np.concatenate([landmarks, invaders, hunters])  # (L + I + H, 3)
     colors = np.empty((len(every), 3), dtype=np.uint8)
     colors[:n_l] = np.where(alive[:, None], LANDMARK, LANDMARK_DEAD)
     colors[n_l : n_l + n_i] = INVADER
-    colors[n_l + n_i :] = np.where(holding[:, None], HUNTER_HOLDING, HUNTER)
-    radii = np.repeat([r_landmark, r_invader, r_hunter], [n_l, n_i, n_h])
-    ring_colors = np.asarray(HOLD_RING, dtype=np.uint8)[np.minimum(n_hold, 3)]
-    held = n_hold > 0
+    if agent_colors is None:
+        colors[n_l + n_i :] = np.where(holding[:, None], HUNTER_HOLDING, HUNTER)
+    else:
+        colors[n_l + n_i :] = agent_colors
+    colors = [canvas.rgb(c) for c in colors.tolist()]
+    radii = np.repeat([r_landmark, r_invader, r_hunter], [n_l, n_i, n_h]).tolist()
+    ring_of = np.minimum(n_hold, 3).tolist()
 
     for vp, (u, v, _) in zip(vps, _VIEWS, strict=True):  # two views
-        x, y = vp.to_px(every[:, u], every[:, v])
-        lx, ly = x[:n_l], y[:n_l]
-        ix, iy = x[n_l : n_l + n_i], y[n_l : n_l + n_i]
-        hx, hy = x[n_l + n_i :], y[n_l + n_i :]
-        raster.rings(canvas, lx[alive], ly[alive], cfg.kill_radius * vp.scale, KILL_RING)
-        raster.rings(canvas, ix[~held], iy[~held], cfg.hold_radius * vp.scale, HOLD_RING[0])
-        raster.rings(canvas, ix[held], iy[held], cfg.hold_radius * vp.scale, ring_colors[held], thickness=lw)
+        x, y = (a.tolist() for a in vp.to_px(every[:, u], every[:, v]))
+        gx, gy = (a.tolist() for a in vp.to_px(gather[:, u], gather[:, v]))
+        # Pillow draws one shape per call: loops below run over the few dozen entities of one frame
+        for (x0, y0), names in _merge(gx, gy, [f"G{j}" for j in range(len(gather))]):
+            canvas.diamond(draw, x0, y0, r_landmark, GATHER)
+            canvas.text(draw, x0 + r_landmark + 1, y0 + r_landmark, names, GATHER_LABEL, px, "lt")
+        for j in range(n_l):
+            if alive[j]:
+                canvas.ring(draw, x[j], y[j], cfg.kill_radius * vp.scale, KILL_RING)
+        for j in range(n_i):
+            c = n_l + j
+            canvas.ring(draw, x[c], y[c], cfg.hold_radius * vp.scale, HOLD_RING[ring_of[j]],
+                        width=1 if ring_of[j] == 0 else lw if ring_of[j] < 3 else lw + 1)
         # painter's order: the top view looks down -z (high z on top), the side view along +y (low y on top)
         depth = every[:, 2] if v == 1 else -every[:, 1]
-        order = np.argsort(depth, kind="stable")
-        raster.discs(canvas, x[order], y[order], radii[order], colors[order])
-        d, dx, dy = 0.8 * r_landmark, lx[~alive], ly[~alive]  # a cross on each destroyed landmark
-        raster.lines(canvas, np.r_[dx - d, dx - d], np.r_[dy - d, dy + d], np.r_[dx + d, dx + d],
-                     np.r_[dy + d, dy - d], DEAD_CROSS, thickness=lw)
-        raster.rings(canvas, hx[holding], hy[holding], r_hunter + lw / 2 + 0.5, HOLDING_OUTLINE, thickness=lw)
-        raster.rings(canvas, ix, iy, r_invader + lw / 2, INVADER, thickness=lw)  # visible even when held
-    return canvas
+        for j in np.argsort(depth, kind="stable").tolist():
+            canvas.disc(draw, x[j], y[j], radii[j], colors[j])
+        for j in np.flatnonzero(~alive).tolist():
+            canvas.cross(draw, x[j], y[j], 0.8 * r_landmark, DEAD_CROSS, lw)
+        for j in np.flatnonzero(holding).tolist():
+            c = n_l + n_i + j
+            canvas.ring(draw, x[c], y[c], r_hunter + lw + 0.5, HOLDING_OUTLINE, width=lw)
+        hold_px = cfg.hold_radius * vp.scale
+        for j in range(n_i):
+            c = n_l + j
+            canvas.ring(draw, x[c], y[c], r_invader + lw / 2, INVADER, width=lw)  # visible even when held
+            canvas.text(draw, x[c] + 0.72 * hold_px + 1, y[c] - 0.72 * hold_px, f"I{j}", INVADER_LABEL, px,
+                        "lb")
+        if v == 1:  # landmarks share one height by the rules: labelled in the top view only
+            for j in range(n_l):
+                canvas.text(draw, x[j] + r_landmark + 1, y[j] - r_landmark, f"L{j}",
+                            LANDMARK_LABEL if alive[j] else LANDMARK_DEAD, px, "lb")
+    return canvas.to_array(image)

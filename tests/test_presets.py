@@ -1,0 +1,63 @@
+"""The embedded presets: ``--config NAME``, the ``aii_small`` demo of the README's main job, ``train --gif``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from cg_agent.train_config import config_file, load_config, preset_names
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def test_presets_are_the_embedded_configs():
+    assert {"aii", "hct", "aii_small"} <= set(preset_names())
+    assert config_file(None, "aii_small").name == "aii_small.toml" and config_file(None, "aii_small").is_file()
+    assert config_file("hct", None) == config_file(None, "hct")
+
+
+def test_aii_small_is_a_labelled_demo():
+    cfg = load_config(None, "aii_small")
+    assert cfg.env == "aii" and cfg.episodes == 20_000
+    assert cfg.cg["env_kwargs"] == dict(n_hunters=6, n_invaders=2, n_landmarks=3, reward_mode="intercept_bonus")
+    assert cfg.cg["n_clusters"] == 2
+    text = config_file(None, "aii_small").read_text()
+    assert text.startswith("# DEMO PRESET, not the paper's setting")
+    # the command line still wins over the preset
+    assert load_config(None, "aii_small", ["cg.n_clusters=3"], episodes=5).episodes == 5
+
+
+def test_a_file_wins_over_a_preset_name_and_env_is_needed_somewhere(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    Path("aii_small").write_text('env = "hct"\n')  # a file of that name in the working directory
+    assert load_config(None, "aii_small").env == "hct"
+    Path("noenv.toml").write_text("seed = 3\n")
+    with pytest.raises(ValueError, match="names no env"):
+        load_config(None, "noenv.toml")
+    assert load_config("aii", "noenv.toml").seed == 3
+    with pytest.raises(ValueError, match="--env"):
+        load_config(None, None)
+
+
+def test_train_a_preset_then_write_a_gif(tmp_path, monkeypatch, capsys):
+    """``cg-agent train --config aii_small --gif``, shrunk to one tiny update: the run lands in
+    ``runs/aii_small/cg_marl/seed0`` and the GIF of one evaluation episode is written from its best checkpoint."""
+    from cg_agent.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    gif = tmp_path / "demo.gif"
+    argv = ["train", "--config", "aii_small", "--episodes", "1", "--no-progress", "--gif", str(gif),
+            "--set", "n_envs=4", "--set", "ppo.batch_size=84", "--set", "eval_episodes=4",
+            "--set", "cg.env_kwargs.max_cycles=12"]  # short episodes: a short GIF
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    run = Path("runs/aii_small/cg_marl/seed0")
+    env_kwargs = json.loads((run / "config.json").read_text())["cg"]["env_kwargs"]
+    assert env_kwargs["n_hunters"] == 6 and env_kwargs["max_cycles"] == 12
+    assert f"GIF written to {gif} (evaluation episode" in out
+    from PIL import Image
+
+    with Image.open(gif) as image:
+        assert image.format == "GIF" and image.n_frames > 5
