@@ -99,8 +99,9 @@ def main() -> None:
           f"CDG {counts['cd_noop'] / d:.1%}")
     n = counts["cd_from_full_cargo"]
     if n:
-        print(f"designation moves off a full waiting cargo: {n}; to its own destination "
-              f"{counts['cd_to_own_dest'] / n:.1%}, to another cargo's destination {counts['cd_to_other_dest'] / n:.1%}")
+        own, other = counts["cd_to_own_dest"] / n, counts["cd_to_other_dest"] / n
+        print(f"designation moves off a full waiting cargo: {n}; to its own destination {own:.1%}, "
+              f"to another cargo's destination {other:.1%}")
     n = counts["ac_moves_attached"]
     print(f"agent moves: {counts['ac_moves']}, of an attached worker: {n}"
           + (f"; into a cluster on its cargo's destination {counts['ac_attached_to_own_dest'] / n:.1%}" if n else ""))

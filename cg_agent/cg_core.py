@@ -26,8 +26,6 @@ Observation (``Dict``, float32, one controller per slot):
 | ``agent_cluster`` | (N, K) | one-hot: agent -> cluster (a destroyed agent's row is zero) |
 | ``cluster_target`` | (K, T) | one-hot: cluster -> target |
 | ``time`` | (1,) | env time fraction t / max_cycles |
-| ``agent_pos`` | (N, D) | agent positions (D = the env's dimension: AII 3, HCT 2 by default) |
-| ``target_pos`` | (T, D) | target positions |
 
 A cluster's FIFO head is the agent the next move out of it takes (its longest-resident active member); a
 target's FIFO cluster is the cluster the next move away from it takes (designated to it longest ago).
@@ -156,8 +154,6 @@ class CGCore:
                 "agents": gymnasium.spaces.Box(-np.inf, np.inf, (N, self.targets.agent_dim + 1), np.float32),
                 "targets": gymnasium.spaces.Box(-np.inf, np.inf, (T, self.targets.target_dim + 2), np.float32),
                 "clusters": gymnasium.spaces.Box(0.0, 1.0, (K, 2), np.float32),
-                "agent_pos": gymnasium.spaces.Box(-np.inf, np.inf, (N, self.targets.dim), np.float32),
-                "target_pos": gymnasium.spaces.Box(-np.inf, np.inf, (T, self.targets.dim), np.float32),
                 "agent_cluster": gymnasium.spaces.Box(0.0, 1.0, (N, K), np.float32),
                 "cluster_target": gymnasium.spaces.Box(0.0, 1.0, (K, T), np.float32),
                 "time": gymnasium.spaces.Box(0.0, 1.0, (1,), np.float32),
@@ -208,8 +204,6 @@ class CGCore:
             "agent_cluster": agent_cluster,
             "cluster_target": cluster_target,
             "time": (sim.t / sim.max_cycles).astype(np.float32)[:, None],
-            "agent_pos": self._agent_kinematics(sim)[0].astype(np.float32),
-            "target_pos": self.targets.kinematics(sim)[0].astype(np.float32),
         }
 
     # --------------------------------------------------------------------------------------------- step

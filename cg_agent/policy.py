@@ -35,13 +35,6 @@ Network (``d = width``):
      the token of its FIFO-head agent (the agent that moves), for CDG the source target plus the token of
      its FIFO cluster (the cluster that moves). The full ``(S, S)`` table of conditional destination
      logits is computed at once (S <= 15), so log-probabilities and the entropy are exact.
-     When the observation has positions (``agent_pos``, ``target_pos``), each source also predicts a
-     displacement ``v_s`` (a linear map of its query input) and a candidate scores
-     ``-tau * ||(p_j - p_s) - v_s||^2`` more, where ``p_j`` is the candidate's position (for ACG: the
-     position of cluster ``j``'s target) and ``p_s`` the source's (ACG: its mover agent; CDG: the source
-     target); ``tau = softplus(.)`` is learnt, starting near 0. A pointer by geometry: a source whose
-     features carry where its destination lies (an HCT cargo's vector to its own destination) can point at
-     it with a linear map, instead of learning the pairing through the bilinear term alone.
    * ``"independent"`` (the first implementation, kept for A/B runs): four independent categoricals
      ``[ac_src, ac_dst, cd_src, cd_dst]``; the destination scorer never sees the sampled source and the
      no-op is ``src == dst``.
@@ -109,10 +102,6 @@ from torch import nn
 from cg_agent.adjustment_distribution import MASKED_LOGIT, AdjustmentDistribution
 
 OBS_KEYS = ("agents", "targets", "clusters", "agent_cluster", "cluster_target", "time")
-
-POSITION_KEYS = ("agent_pos", "target_pos")
-"""Optional observation keys, (N, D) and (T, D) positions; with them the destination scorer gets its
-geometric pointer term (module docstring, item 3)."""
 
 HEADS = ("autoregressive", "independent")
 """The two action-head designs (module docstring, item 3)."""
@@ -271,7 +260,6 @@ class CGAttentionPolicy(ActorCriticPolicy):
         self.heads = heads
         (self.n_agents, self.n_clusters, self.n_targets, self.agent_dim, self.target_dim,
          self.cluster_dim) = _graph_sizes(observation_space, action_space)
-        self.position_dim = _position_dim(observation_space, self.n_agents, self.n_targets)
         self.width = int(width)
         self.n_blocks = int(n_blocks)
         self.token_ids = bool(token_ids)
@@ -319,12 +307,6 @@ class CGAttentionPolicy(ActorCriticPolicy):
             self.ac_query, self.ac_key = nn.Linear(d, d), nn.Linear(d, d)
             self.cd_query, self.cd_key = nn.Linear(d, d), nn.Linear(d, d)
             score_layers += [self.noop_scores, self.ac_query, self.cd_query]
-            if self.position_dim:
-                self.ac_offset = nn.Linear(d, self.position_dim)
-                self.cd_offset = nn.Linear(d, self.position_dim)
-                # softplus(-4) = 0.018: the distance term starts near zero and grows as it proves useful
-                self.pointer_temperature = nn.Parameter(th.full((2,), -4.0))
-                score_layers += [self.ac_offset, self.cd_offset]
         # value head
         self.value_hidden = nn.Sequential(nn.Linear(2 * d + 1, d), act())
         self.value_net = nn.Linear(d, 1)
@@ -365,8 +347,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
             clusters (B, K, d), targets (B, T, d), time (B, 1) and the float observation dict (with the
             encoded agent tokens (B, N, d) added under ``"agent_tokens"``).
         """
-        keys = OBS_KEYS + (POSITION_KEYS if self.position_dim else ())
-        x = {key: obs[key].float() for key in keys}  # type: ignore[index]
+        x = {key: obs[key].float() for key in OBS_KEYS}  # type: ignore[index]
         agent_cluster, cluster_target = x["agent_cluster"], x["cluster_target"]
         members = agent_cluster.transpose(1, 2)  # (B, K, N)
         clusters_of_target = cluster_target.transpose(1, 2)  # (B, T, K)
@@ -440,21 +421,14 @@ class CGAttentionPolicy(ActorCriticPolicy):
         # what a move takes: the FIFO-head agent of each cluster, the FIFO cluster of each target
         head_agent = x["agent_cluster"].transpose(1, 2) * x["agents"][:, None, :, -1]  # (B, K, N)
         head_cluster = x["cluster_target"].transpose(1, 2) * x["clusters"][:, None, :, 1]  # (B, T, K)
-        ac_source = c_hidden + head_agent @ x["agent_tokens"]  # (B, K, d)
-        cd_source = t_hidden + head_cluster @ clusters  # (B, T, d)
+        ac_query = self.ac_query(c_hidden + head_agent @ x["agent_tokens"])  # (B, K, d)
+        cd_query = self.cd_query(t_hidden + head_cluster @ clusters)  # (B, T, d)
         scale = 1.0 / math.sqrt(self.width)
-        ac_dst = th.bmm(self.ac_query(ac_source), self.ac_key(c_hidden).transpose(1, 2)) * scale
-        cd_dst = th.bmm(self.cd_query(cd_source), self.cd_key(t_hidden).transpose(1, 2)) * scale
+        ac_dst = th.bmm(ac_query, self.ac_key(c_hidden).transpose(1, 2)) * scale
+        cd_dst = th.bmm(cd_query, self.cd_key(t_hidden).transpose(1, 2)) * scale
         # a destination's own score (its "dst" column) is the bias every source shares
         ac_dst = ac_dst + self.cluster_scores(c_hidden)[..., 1].unsqueeze(1)
         cd_dst = cd_dst + self.target_scores(t_hidden)[..., 1].unsqueeze(1)
-        if self.position_dim:
-            tau = nn.functional.softplus(self.pointer_temperature)
-            target_pos = x["target_pos"]  # (B, T, D)
-            mover_pos = head_agent @ x["agent_pos"]  # (B, K, D); zero for an empty (masked) source
-            cluster_pos = x["cluster_target"] @ target_pos  # (B, K, D): where each cluster's target is
-            ac_dst = ac_dst - tau[0] * _pointer_distance(cluster_pos, mover_pos, self.ac_offset(ac_source))
-            cd_dst = cd_dst - tau[1] * _pointer_distance(target_pos, target_pos, self.cd_offset(cd_source))
         return ac_src, ac_dst.float(), cd_src, cd_dst.float()
 
     def _value(self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor) -> th.Tensor:
@@ -530,38 +504,6 @@ class CGAttentionPolicy(ActorCriticPolicy):
         """Actions (B, 4); ``deterministic=True`` is the mode (each half's most probable outcome, or the
         per-head argmax of the independent heads)."""
         return self.get_distribution(observation).get_actions(deterministic=deterministic)
-
-
-def _pointer_distance(candidates: th.Tensor, sources: th.Tensor, offsets: th.Tensor) -> th.Tensor:
-    """``||(p_j - p_s) - v_s||^2`` for every source ``s`` and candidate ``j``.
-
-    Args:
-        candidates: (B, S, D) candidate positions ``p_j``.
-        sources: (B, S, D) source positions ``p_s``.
-        offsets: (B, S, D) predicted displacements ``v_s``.
-
-    Returns:
-        (B, S, S) squared distances, row ``s``, column ``j``.
-    """
-    aim = sources + offsets  # (B, S, D): where source s points
-    return (candidates.unsqueeze(1) - aim.unsqueeze(2)).square().sum(-1)
-
-
-def _position_dim(observation_space: spaces.Dict, n: int, t: int) -> int:
-    """``D`` of the optional position keys (0 when absent).
-
-    Raises:
-        ValueError: only one of the two keys, or shapes other than (N, D) and (T, D).
-    """
-    present = [key for key in POSITION_KEYS if key in observation_space.spaces]
-    if not present:
-        return 0
-    if len(present) != 2:
-        raise ValueError(f"observation has {present} but not both of {list(POSITION_KEYS)}")
-    agent, target = observation_space["agent_pos"].shape, observation_space["target_pos"].shape
-    if len(agent) != 2 or agent[0] != n or target != (t, agent[1]):
-        raise ValueError(f"position keys must have shapes ({n}, D) and ({t}, D), got {agent} and {target}")
-    return int(agent[1])
 
 
 def _graph_sizes(

@@ -12,11 +12,10 @@ Features, float32, one row per agent / target:
 * AII agent: position (3), velocity (3). AII target: position (3), velocity (3), type one-hot
   (invader, landmark, gathering point), flag (invader: hunters holding it / 3; landmark: alive; else 0).
 * HCT agent: position (d), velocity (d), alive, attached, one-hot of the cargo it is attached to (C; all
-  zero while free), the vector from that cargo to its own destination (d; zero while free).
-  HCT target: position (d), velocity (d), type one-hot (cargo, destination, gathering point), weight / N,
-  seats still needed / N, moving, delivered, then the vector from the cargo to its own destination (d) and
-  its length (1). A destination row carries its cargo's numbers (the same seven), so the cargo ->
-  destination pairing is visible from either side; a gathering point's are zero.
+  zero while free). HCT target: position (d), velocity (d), type one-hot (cargo, destination, gathering
+  point), weight / N, seats still needed / N, moving, delivered, then the vector from the cargo to its own
+  destination (d) and its length (1). A destination row carries its cargo's numbers (the same seven), so the
+  cargo -> destination pairing is visible from either side; a gathering point's are zero.
 
 ``cg_agent.cg_core`` appends graph features (FIFO heads, member counts) to these rows.
 """
@@ -40,7 +39,6 @@ class AIITargets:
             + [f"landmark_{k}" for k in range(cfg.n_landmarks)]
             + [f"gather_{k}" for k in range(len(self.gather))]
         )
-        self.dim = 3
         self.agent_dim = 6
         self.target_dim = 10
 
@@ -76,13 +74,13 @@ class HCTTargets:
 
     def __init__(self, sim, gathering_points: bool = False) -> None:
         cfg = sim.config
-        self.d = self.dim = cfg.dim
+        self.d = cfg.dim
         self.gather = np.zeros((1 if gathering_points else 0, cfg.dim))
         C = cfg.n_cargos
         self.n_targets = 2 * C + len(self.gather)
         self.names = [f"cargo_{c}" for c in range(C)] + [f"dest_{c}" for c in range(C)]
         self.names += [f"gather_{k}" for k in range(len(self.gather))]
-        self.agent_dim = 3 * cfg.dim + 2 + C
+        self.agent_dim = 2 * cfg.dim + 2 + C
         self.target_dim = 3 * cfg.dim + 8
 
     def kinematics(self, sim) -> tuple[np.ndarray, np.ndarray]:
@@ -94,13 +92,10 @@ class HCTTargets:
         return pos, vel
 
     def agent_features(self, sim) -> np.ndarray:
-        """``(B, N, 3d + 2 + C)`` float32: position, velocity, alive, attached, attached-cargo one-hot, that cargo's
-        vector to its destination."""
+        """``(B, N, 2d + 2 + C)`` float32: position, velocity, alive, attached, attached-cargo one-hot."""
         cargo = sim.attached_to[..., None] == np.arange(sim.config.n_cargos)  # -1 (free) matches nothing
-        to_dest = cargo.astype(np.float64) @ (sim.dest_pos - sim.cargo_pos)  # (B, N, d), zero rows when free
-        attached = (sim.attached_to >= 0)[..., None]
         return np.concatenate(
-            [sim.worker_pos, sim.worker_vel, sim.alive[..., None], attached, cargo, to_dest], axis=-1
+            [sim.worker_pos, sim.worker_vel, sim.alive[..., None], (sim.attached_to >= 0)[..., None], cargo], axis=-1
         ).astype(np.float32)
 
     def target_features(self, sim) -> np.ndarray:
