@@ -413,11 +413,11 @@ class CGAttentionPolicy(ActorCriticPolicy):
         """
         context, c_hidden, t_hidden = self._readout(clusters, targets, time, x)
         noop = self.noop_scores(context).float()  # (B, 2)
-        c_scores = self.cluster_scores(c_hidden)[..., 0].float()
-        t_scores = self.target_scores(t_hidden)[..., 0].float()
+        c_scores = self.cluster_scores(c_hidden).float()  # (B, K, 2): [source score, destination bias]
+        t_scores = self.target_scores(t_hidden).float()  # (B, T, 2)
         nonempty, designated = self._source_masks(x)
-        ac_src = th.cat([c_scores.masked_fill(~nonempty, MASKED_LOGIT), noop[:, :1]], dim=1)
-        cd_src = th.cat([t_scores.masked_fill(~designated, MASKED_LOGIT), noop[:, 1:]], dim=1)
+        ac_src = th.cat([c_scores[..., 0].masked_fill(~nonempty, MASKED_LOGIT), noop[:, :1]], dim=1)
+        cd_src = th.cat([t_scores[..., 0].masked_fill(~designated, MASKED_LOGIT), noop[:, 1:]], dim=1)
         # what a move takes: the FIFO-head agent of each cluster, the FIFO cluster of each target
         head_agent = x["agent_cluster"].transpose(1, 2) * x["agents"][:, None, :, -1]  # (B, K, N)
         head_cluster = x["cluster_target"].transpose(1, 2) * x["clusters"][:, None, :, 1]  # (B, T, K)
@@ -427,9 +427,9 @@ class CGAttentionPolicy(ActorCriticPolicy):
         ac_dst = th.bmm(ac_query, self.ac_key(c_hidden).transpose(1, 2)) * scale
         cd_dst = th.bmm(cd_query, self.cd_key(t_hidden).transpose(1, 2)) * scale
         # a destination's own score (its "dst" column) is the bias every source shares
-        ac_dst = ac_dst + self.cluster_scores(c_hidden)[..., 1].unsqueeze(1)
-        cd_dst = cd_dst + self.target_scores(t_hidden)[..., 1].unsqueeze(1)
-        return ac_src, ac_dst.float(), cd_src, cd_dst.float()
+        ac_dst = ac_dst.float() + c_scores[..., 1].unsqueeze(1)
+        cd_dst = cd_dst.float() + t_scores[..., 1].unsqueeze(1)
+        return ac_src, ac_dst, cd_src, cd_dst
 
     def _value(self, clusters: th.Tensor, targets: th.Tensor, time: th.Tensor) -> th.Tensor:
         """Value head. Returns (B, 1)."""

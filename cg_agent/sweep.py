@@ -160,10 +160,10 @@ def run_trial(run: str, config: dict[str, Any]) -> dict[str, Any]:
         ``{"ran": plan, "summary": ...}``, or ``{"error": "Type: message", "traceback": ...}`` when the trial
         failed (its exception does not travel further: the other trials go on).
     """
-    from cg_agent.train import train
-
     path = Path(run)
     try:
+        from cg_agent.train import train
+
         plan = trial_plan(path, config)
         if plan == "done":
             return {"ran": "skipped", "summary": _read_json(path / "summary.json")}
