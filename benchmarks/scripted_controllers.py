@@ -3,7 +3,7 @@
     python benchmarks/scripted_controllers.py --episodes 1000 --out results/benchmarks/scripted_controllers.md
 
 Episode ``k`` uses seed ``k`` (one batch of ``--episodes`` slots). Rows: the raw-action scripted controllers
-(AII also with other lead factors: the cliff at 1.0 of DESIGN.md section 9), random actions, the scripted
+(AII also with other lead factors: 0.5-0.95 win, 1.0 collapses), random actions, the scripted
 CG controllers and random adjustments, and the HCT CG controller across cluster counts K and decision
 intervals t_deg (the paper's ablation axes, here for the scripted controller, not a learner).
 """

@@ -4,7 +4,7 @@ One controller per env slot acts only by adjusting its Cooperation Graph; the ag
 cluster-action of their cluster's target. ``CGEnv`` (Gymnasium) and ``CGVecEnv`` (SB3) are thin views over
 this core, so they cannot disagree.
 
-Time Step Degeneration (DESIGN.md section 6). The env-step counts ``s`` at which the controller decides are
+Time Step Degeneration (TSD). The env-step counts ``s`` at which the controller decides are
 ``s < head_start_steps`` (``head_start_moves`` decisions there, with no env step between them) and then every
 ``s >= head_start_steps`` with ``s % t_deg == 0`` (one decision each). Between two decisions the env runs
 with the graph unchanged, and the env reward of those steps is summed, undiscounted, onto the earlier

@@ -247,6 +247,50 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if summary["failed"] else 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cg_agent.cg_core import CGConfig
+    from cg_agent.viewer.state import ViewerSession, make_act
+
+    if (args.run is None) == (args.env is None):
+        raise ValueError("give a run directory (RUN) or --env aii|hct (scripted and random controllers), not both")
+    controller = args.controller or ("trained" if args.run is not None else "scripted")
+    if not 0 <= args.port < 65536:
+        raise ValueError(f"--port must be in [0, 65535], got {args.port}")
+    model, graph_init = None, None
+    if args.run is not None:
+        run = Path(args.run)
+        if _is_baseline_run(run):
+            raise ValueError(f"{run} is a raw-action baseline run: it has no Cooperation Graph to show")
+        from cg_agent.train import load_run_model
+
+        cfg, model, graph_init = load_run_model(run, args.checkpoint)
+        cg_config, env = cfg.cg_config(), cfg.env
+    else:
+        if controller == "trained":
+            raise ValueError("--controller trained needs a run directory (RUN)")
+        cg_config, env = CGConfig(env=args.env), args.env
+    from cg_envs.rollout import EVAL_SEED_BASE
+
+    seed = EVAL_SEED_BASE if args.seed is None else args.seed
+    session = ViewerSession(cg_config, make_act(controller, env, model), seed=seed, graph_init=graph_init,
+                            controller=controller)
+    from cg_agent.viewer.server import make_server
+
+    server = make_server(session, port=args.port, speed=args.speed, playing=not args.paused)
+    print(f"cg-agent view: {env.upper()}, {controller} controller, seed {seed}: open http://127.0.0.1:{args.port}/ "
+          "(Ctrl-C stops)", flush=True)
+    try:
+        server.run()  # uvicorn handles Ctrl-C: closes the pages' websockets and returns
+    except SystemExit:  # uvicorn exits when it cannot bind
+        server.started = False
+    if not server.started:
+        raise OSError(f"could not serve on 127.0.0.1:{args.port} (is the port in use?)")
+    print("cg-agent view: stopped")
+    return 0
+
+
 def _add_run_args(p: argparse.ArgumentParser, config_file: str, set_example: str, default_run: str) -> None:
     """The config, budget, run-directory, resume and progress flags ``train`` and ``baseline`` share."""
     p.add_argument("--config", default=None, help=f"TOML config file (default: the embedded {config_file})")
@@ -341,12 +385,36 @@ def build_parser() -> argparse.ArgumentParser:
                    help="trials at once (default: this machine's cores, or the cluster's CPUs)")
     p.add_argument("--no-progress", action="store_true", help="one line per finished trial instead of a bar")
     p.set_defaults(func=_cmd_sweep)
+
+    p = sub.add_parser("view", help="watch a CG controller play live in the browser and reroute its graph by hand",
+                       description="Serve one page on http://127.0.0.1:PORT/ (this machine only; nothing is loaded "
+                       "from the internet) where a controller plays AII or HCT live: the scene beside the "
+                       "Cooperation Graph (agents -> clusters -> targets), updated every env step, with the "
+                       "episode reward and outcome. Pause, step, play at a chosen speed, restart with a seed, and "
+                       "reroute: click an agent then a cluster (the agent moves there), or a cluster then a target "
+                       "(the cluster is designated to it); the override is applied at the next env step through "
+                       "the graph's override methods and marked on the page, and the controller keeps playing from "
+                       "the new graph. A bad index is answered on the page and the episode goes on. Ctrl-C stops "
+                       "the server. Needs the `viewer` extra (Starlette, uvicorn, websockets).")
+    p.add_argument("run", nargs="?", default=None, help="CG-MARL run directory (its env, config and best checkpoint)")
+    p.add_argument("--env", choices=["aii", "hct"], default=None,
+                   help="benchmark without a run (scripted or random controller, default CG settings)")
+    p.add_argument("--controller", choices=["trained", "scripted", "random"], default=None,
+                   help="who adjusts the graph: the run's trained policy (default with RUN), the scripted CG "
+                   "controller (default with --env) or random adjustments")
+    p.add_argument("--checkpoint", choices=["best", "latest"], default="best", help="checkpoint of RUN")
+    p.add_argument("--port", type=int, default=8765, help="port on 127.0.0.1 (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=None, help="episode seed (default: evaluation episode 0's)")
+    p.add_argument("--speed", type=float, default=10.0, help="env steps per second while playing (default: "
+                   "%(default)s)")
+    p.add_argument("--paused", action="store_true", help="start paused (press Play or Step on the page)")
+    p.set_defaults(func=_cmd_view)
     return parser
 
 
 EXTRA_OF_MODULE = {"torch": "agent", "stable_baselines3": "agent", "tqdm": "agent", "tensorboard": "agent",
                    "matplotlib": "render", "imageio": "render", "PIL": "render", "supersuit": "supersuit",
-                   "ray": "sweep"}
+                   "ray": "sweep", "starlette": "viewer", "uvicorn": "viewer", "websockets": "viewer"}
 """Top-level module -> the extra of ``cg-marl`` that installs it (see ``pyproject.toml``)."""
 
 

@@ -6,7 +6,7 @@ users can inject prior knowledge by registering their own with :func:`register_c
 
 Shipped:
 
-* ``"lead_pursuit"`` (default, DESIGN.md section 6):
+* ``"lead_pursuit"`` (default; the configs use ``lead = 0.8``):
   ``u = unit(unit(p_target - p_agent) + lead * unit(v_target))``, zero-safe. Against a moving invader the
   lead turns a tail chase (hopeless: equal terminal speeds) into a head-on interception; against a static
   target it is plain pursuit.

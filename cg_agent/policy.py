@@ -45,7 +45,7 @@ built by the parent class) and its MLP extractor are not used; ``_build`` create
 
 Attention is a hand-written single-head scaled dot-product attention with batched matmuls: the score is
 the bilinear form ``q^T W k`` and the encoded tokens serve as keys and values (2-3x faster than
-``nn.MultiheadAttention`` at 6 queries over 15-50 keys, see DESIGN.md section 6). ``W`` is applied to the
+``nn.MultiheadAttention`` at 6 queries over 15-50 keys, measured on a plain-torch mock). ``W`` is applied to the
 queries, or to the keys where they are fewer (targets reading clusters), which is the same function.
 Each attention adds a learned scalar bonus (initially 1) to the scores of graph edges (cluster <-> member
 agent, cluster <-> designated target), so a cluster finds its own members and target from the start.
@@ -83,7 +83,8 @@ agent tokens make the memory-bound element-wise work ~3x larger). Width 128 with
 reference's size) is 3x slower. bf16 autocast was measured and **not adopted**: it gains only 1.1-1.4x in
 training; rollouts stay fp32, so the first-epoch ratio is no longer exactly 1 (measured mean |ratio - 1|
 of 0.5-0.75%, up to 3%, at equal weights); and what gain there is relies on this box's AMX/AVX-512-BF16.
-The policy does not set torch's thread count; DESIGN.md section 6 recommends one thread for training.
+The policy does not set torch's thread count; training uses one (``torch_threads = 1``): two threads were
+1.5-1.9x faster on an idle 2-core box but 5-80x slower while the other core was busy.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Targets of the Cooperation Graph and the entity features the controller observes, per benchmark.
 
-A target is an object a cluster-action can be applied to (DESIGN.md section 6, reference tables):
+A target is an object a cluster-action can be applied to (the reference implementation's target sets):
 
 | env | targets (index order) | T |
 |---|---|---|

@@ -114,7 +114,7 @@ class PolicyConfig:
     n_blocks: int = 1
     """Extraction modules h."""
     token_ids: bool = True
-    """Learned per-token id embeddings in the encoders (DESIGN.md); False makes the encoders permutation-
+    """Learned per-token id embeddings in the encoders (the paper's one-hot ids); False makes the encoders permutation-
     equivariant, so exchangeable entities (invaders, cargos) share what is learnt about them."""
     heads: str = "autoregressive"
     """Action heads: "autoregressive" (each half picks the no-op or a source, then the destination given the

@@ -28,9 +28,9 @@ class BoundModule:
 
 @pytest.fixture(scope="module")
 def one_torch_thread():
-    """One torch thread: two threads collapse when another process is busy (DESIGN.md section 6). Modules
-    that train take it with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``; torch is imported
-    only by them."""
+    """One torch thread: two threads were 1.5-1.9x faster on an idle 2-core box but 5-80x slower while the
+    other core was busy. Modules that train take it with
+    ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``; torch is imported only by them."""
     import torch
 
     threads = torch.get_num_threads()

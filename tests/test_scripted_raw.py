@@ -2,7 +2,7 @@
 
 Thresholds were measured (``cg-agent rollout --episodes 1000``): scripted AII 100% (95.6% by threat cleared,
 median length 124), scripted HCT 100% (return 1.8, mean length 72); random actions 0% on both, AII always
--1 (median step 55), HCT always 0 (no cargo ever starts). DESIGN.md section 9's prototype measured the same.
+-1 (median step 55), HCT always 0 (no cargo ever starts). An independent numpy prototype of the rules measured the same.
 """
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ REWARD_MODES = ("sparse", "intercept_bonus")
 
 @dataclass(frozen=True)
 class AIIConfig:
-    """Constants of AII. Defaults are the reference values (DESIGN.md section 3)."""
+    """Constants of AII. Defaults are the reference values (the rules: :mod:`cg_envs.aii`)."""
 
     n_hunters: int = 15
     """Learning agents (the paper: n_A = 15)."""
@@ -189,7 +189,7 @@ class AIISim(BatchedSim):
         to_goal = goal - self.invader_pos
         norm = np.sqrt(sq_norm(to_goal))
         push = (1.0 - cfg.push_per_hunter * n_hold) * cfg.force_gain / np.maximum(norm, 1e-12)
-        np.multiply(to_goal, push[..., None], out=self._force[:, H:])  # factor not clamped (DESIGN.md)
+        np.multiply(to_goal, push[..., None], out=self._force[:, H:])  # factor not clamped: n >= 4 pushes harder
         # 3. integrate all movers
         integrate(self.pos, self.vel, self._force, mass=cfg.mass, dt=cfg.dt, damping=cfg.damping,
                   max_speed=cfg.max_speed)

@@ -1,7 +1,7 @@
 """Batched core of HCT (Hazardous Cargo Transport): the exact rules, spaces and array layouts.
 
 The user-facing summary is the docstring of :mod:`cg_envs.hct`; this docstring is the precise specification
-the code implements (DESIGN.md section 4). Every array is batch-first: ``B`` env slots, ``N`` workers,
+the code implements. Every array is batch-first: ``B`` env slots, ``N`` workers,
 ``C`` cargos, ``d`` = ``dim`` coordinates.
 
 Agents and actions
@@ -92,7 +92,7 @@ Where we follow the reference code over the paper's text
   ``floor(0.4 W / C)`` plus a uniformly random composition of the rest, with ``weight_fraction`` = 0.8, is
   the reference's.
 * Layout: cargos and destinations on one shuffled circle of 2C + 1 points of radius 1.3 and the workers on a
-  central grid of spacing 0.1 are the reference's layout (DESIGN.md marks it *(ref)*).
+  central grid of spacing 0.1 are the reference's layout.
 """
 
 from __future__ import annotations
@@ -117,7 +117,7 @@ _INF = float("inf")
 
 @dataclass(frozen=True)
 class HCTConfig:
-    """Constants of HCT. Defaults are the reference values (DESIGN.md section 4)."""
+    """Constants of HCT. Defaults are the reference values (where the paper differs: the module docstring)."""
 
     n_workers: int = 50
     """Learning agents N (the paper: n_A = 50)."""

@@ -1,6 +1,6 @@
 """Second-order point-mass kinematics shared by both benchmarks.
 
-One update, applied in place to batch-first arrays (DESIGN.md section 3):
+One update, applied in place to batch-first arrays:
 
     v <- v * (1 - damping) + (F / m) * dt
     v <- v * min(1, max_speed / |v|)        (full-dimensional norm)
@@ -35,7 +35,7 @@ def pairwise_sq_dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def clip_unit_norm(u: np.ndarray) -> np.ndarray:
-    """Scale every action vector whose norm exceeds 1 back to unit norm (DESIGN.md: "normalised compulsorily").
+    """Scale every action vector whose norm exceeds 1 back to unit norm (the paper: "normalised compulsorily").
 
     Args:
         u: actions, shape ``(..., D)``.

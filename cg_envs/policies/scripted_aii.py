@@ -4,7 +4,8 @@ At the start of each episode hunters are assigned to invaders greedily by distan
 hunter-invader pair first) until every invader has three; spare hunters (``H > 3I``) join their nearest
 invader. Each hunter then steers ``u = unit(unit(p_inv - p_hunter) + lead * unit(v_inv))``. Hunters and
 invaders share a terminal speed, so an invader cannot be caught from behind; the lead turns pursuit into a
-head-on interception (DESIGN.md section 9: lead 0.2-0.95 wins >= 99.8%, 1.0 collapses, pure pursuit 90%).
+head-on interception (lead 0.5-0.95 wins >= 99.7%, 1.0 collapses to 2%, pure pursuit 89.5%; see
+``results/benchmarks/scripted_controllers.md``).
 """
 
 from __future__ import annotations
