@@ -52,16 +52,18 @@ class ScriptedCGAII:
         graph, I = core.graph, core.sim.config.n_invaders  # noqa: E741
         B, K, T = core.n_envs, core.n_clusters, core.n_targets
         mu = np.zeros((B, 4), dtype=np.int64)
-        # designations: each invader served once, everything else unserved
-        served = graph.cluster_onehot().sum(1)  # (B, T)
+        # designations: each invader served once by a non-empty cluster, everything else unserved (empty
+        # spare clusters, K > n_invaders, may sit anywhere; a move that takes one still frees its target's
+        # queue for the full cluster behind it at the next decision)
+        counts = graph.counts()
+        served = (graph.cluster_onehot() * (counts > 0)[:, :, None]).sum(1)  # (B, T)
         wanted = np.zeros(T)
         wanted[:I] = 1
         src, has_src = _first(served > wanted)
         dst, has_dst = _first(served[:, :I] == 0)
         ok = has_src & has_dst
         mu[ok, 2], mu[ok, 3] = src[ok], dst[ok]
-        # membership: sizes of 3 (clusters beyond the invaders take what is left)
-        counts = graph.counts()
+        # membership: sizes of 3; clusters beyond the invaders are emptied
         serving = np.zeros((B, K), dtype=bool)
         serving[:, : min(K, I)] = True
         surplus = np.where(serving, counts - 3, counts)

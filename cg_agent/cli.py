@@ -282,7 +282,9 @@ def _cmd_view(args: argparse.Namespace) -> int:
     print(f"cg-agent view: {env.upper()}, {controller} controller, seed {seed}: open http://127.0.0.1:{args.port}/ "
           "(Ctrl-C stops)", flush=True)
     try:
-        server.run()  # uvicorn handles Ctrl-C: closes the pages' websockets and returns
+        server.run()  # on Ctrl-C uvicorn closes the pages' websockets, shuts down, then re-raises the interrupt
+    except KeyboardInterrupt:  # Ctrl-C is how a person stops the viewer: a clean stop, not an error
+        pass
     except SystemExit:  # uvicorn exits when it cannot bind
         server.started = False
     if not server.started:
@@ -395,7 +397,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "(the cluster is designated to it); the override is applied at the next env step through "
                        "the graph's override methods and marked on the page, and the controller keeps playing from "
                        "the new graph. A bad index is answered on the page and the episode goes on. Ctrl-C stops "
-                       "the server. Needs the `viewer` extra (Starlette, uvicorn, websockets).")
+                       "the server. Needs the `viewer` extra (Starlette, uvicorn, websockets).",
+                       epilog="examples: cg-agent view --env aii (scripted controller); "
+                       "cg-agent view --env hct --controller random --seed 3; "
+                       "cg-agent view runs/aii/cg_marl/seed0 --port 8800 (the run's trained policy)")
     p.add_argument("run", nargs="?", default=None, help="CG-MARL run directory (its env, config and best checkpoint)")
     p.add_argument("--env", choices=["aii", "hct"], default=None,
                    help="benchmark without a run (scripted or random controller, default CG settings)")

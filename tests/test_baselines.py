@@ -214,7 +214,7 @@ def test_floors_and_ceilings_are_run_directories(method, tmp_path):
         (["baseline", "qmix", "--env", "aii"], "invalid choice: 'qmix'"),
         (["baseline", "ippo", "--env", "aii", "--set", "ppo.n_epoch=3", "--episodes", "1"], "unknown config key"),
         (["baseline", "ippo", "--env", "aii"], "give a budget"),
-        (["baseline", "ippo", "--env", "aii", "--episodes", "0"], "episodes must be a positive integer"),
+        (["baseline", "ippo", "--env", "aii", "--episodes", "0"], "episodes must be an integer >= 1"),
         (["baseline", "ippo", "--env", "aii", "--episodes", "1", "--set", "env_kwargs={n_hunters=0}"], "n_hunters"),
         (["baseline", "mappo", "--env", "hct", "--resume"], "does not exist"),
         (["baseline", "random", "--env", "aii", "--resume"], "nothing to resume"),

@@ -375,8 +375,9 @@ def test_initial_graph_is_the_max_entropy_draw_and_restored_at_every_reset(env_n
 def test_entropy_of_chosen_graph_is_maximal():
     cfg = CGConfig(env="aii", graph_seed=3)
     core = CGCore(cfg, 1)
-    _, _, entropies = CooperationGraph.entropy_init(np.random.default_rng(3), 15, 5, 15, n_draws=20)
-    p = np.bincount(core.graph.init_cluster_of, minlength=5) / 15
+    K = core.n_clusters
+    _, _, entropies = CooperationGraph.entropy_init(np.random.default_rng(3), 15, K, 15, n_draws=20)
+    p = np.bincount(core.graph.init_cluster_of, minlength=K) / 15
     p = p[p > 0]
     assert -(p * np.log(p)).sum() == pytest.approx(entropies.max())
 

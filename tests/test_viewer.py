@@ -209,3 +209,45 @@ def test_server_page_and_websocket():
         server.should_exit = True
         thread.join(timeout=10)
     assert not thread.is_alive()
+
+
+# ---------------------------------------------------------------------------------------------- CLI
+
+
+def test_cli_usage_errors():
+    from tests.helpers import cli
+
+    for args, words in ((["view"], "RUN"), (["view", "runs/x", "--env", "aii"], "not both"),
+                        (["view", "--env", "aii", "--controller", "trained"], "needs a run directory")):
+        proc = cli(*args, check=False)
+        assert proc.returncode == 2 and words in proc.stderr, proc.stderr
+    assert "reroute" in cli("view", "--help").stdout
+
+
+def test_cli_serves_and_stops_cleanly_on_ctrl_c():
+    pytest.importorskip("uvicorn", reason="the viewer extra (uvicorn) is not installed")
+    import signal
+    import subprocess
+    import sys
+    from urllib.request import urlopen
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "cg_agent.cli", "view", "--env", "hct", "--controller", "random",
+                             "--port", str(port), "--speed", "50"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                assert "<svg" in urlopen(f"http://127.0.0.1:{port}/", timeout=2).read().decode()
+                break
+            except OSError:
+                assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+                time.sleep(0.2)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err
+    assert f"http://127.0.0.1:{port}/" in out and "stopped" in out

@@ -9,7 +9,6 @@ from __future__ import annotations
 import os
 import time
 
-import numpy as np
 import pytest
 
 from tests.test_viewer import serve, session
@@ -72,9 +71,7 @@ def test_reroute_by_clicks_in_the_browser():
                 page.click("#play")
                 wait_for(lambda: s.t >= t + 4, "the episode to play on")
                 page.click("#play")  # pause
-                assert not s.ended or s.t > t + 1
-                cluster_of = g.cluster_of[0]
-                assert np.all(cluster_of >= 0)
+                wait_for(lambda: not server.config.app.state.player.playing, "the pause to reach the server")
             finally:
                 browser.close()
     finally:

@@ -70,7 +70,7 @@ class Player:
             except (TypeError, ValueError):
                 value = float("nan")
             if not 0 < value <= 1000:
-                self.session.error = f"speed must be a number of env steps per second in (0, 1000], got {msg.get('value')!r}"
+                self.session.error = f"speed must be env steps per second in (0, 1000], got {msg.get('value')!r}"
             else:
                 self.speed = value
         else:

@@ -35,7 +35,7 @@ Act = Callable[[dict[str, np.ndarray], CGCore], np.ndarray]
 
 
 def _hex(colors: np.ndarray) -> list[str]:
-    return ["#%02x%02x%02x" % tuple(int(v) for v in c) for c in np.asarray(colors).tolist()]
+    return ["#" + "".join(f"{int(v):02x}" for v in c) for c in np.asarray(colors).tolist()]
 
 
 def make_act(controller: str, env: str, model=None) -> Callable[[int], Act]:
