@@ -69,7 +69,7 @@ def main() -> None:
         counts["cd_noop"] += int((late & (cd_src == cd_dst)).sum())
         is_cargo = cd_src < C
         c = np.minimum(cd_src, C - 1)
-        full_waiting = is_cargo & (sim.cargo_count[rows, c] >= sim.cargo_weight[rows, c]) & ~sim.cargo_started[rows, c]
+        full_waiting = is_cargo & sim.moving[rows, c] & ~sim.cargo_started[rows, c]  # full, not yet off
         sel = cd_move & full_waiting
         counts["cd_from_full_cargo"] += int(sel.sum())
         counts["cd_to_own_dest"] += int((sel & (cd_dst == C + c)).sum())

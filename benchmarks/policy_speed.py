@@ -65,7 +65,7 @@ def random_batch(batch: int, obs_space: spaces.Dict, gen: th.Generator) -> dict[
     agents[..., -1] = ((cluster.cumsum(1) * cluster) == 1).any(-1).float()  # FIFO head: lowest index
     clusters = th.rand(batch, *obs_space["clusters"].shape, generator=gen)
     clusters[..., 1] = ((target.cumsum(1) * target) == 1).any(-1).float()
-    obs = {
+    return {
         "agents": agents,
         "targets": th.randn(batch, *obs_space["targets"].shape, generator=gen),
         "clusters": clusters,
@@ -73,10 +73,6 @@ def random_batch(batch: int, obs_space: spaces.Dict, gen: th.Generator) -> dict[
         "cluster_target": target,
         "time": th.rand(batch, 1, generator=gen),
     }
-    for key in ("agent_pos", "target_pos"):  # optional position keys
-        if key in obs_space.spaces:
-            obs[key] = th.randn(batch, *obs_space[key].shape, generator=gen)
-    return obs
 
 
 def time_calls(fn: Callable[[], None], n_calls: int, repeats: int) -> float:

@@ -268,10 +268,7 @@ class CGCore:
         Raises:
             ValueError: on a malformed ``mu`` (nothing changes).
         """
-        changed = self.graph.apply(mu)
-        self._noop += (int((~changed.any(1)).sum()), self.n_envs)
-        self.moves_done += 1
-        need = self.steps_until_next_decision()
+        need = self.decide(mu)
         reward = np.zeros(self.n_envs)
         ended = np.zeros(self.n_envs, dtype=bool)
         success = np.zeros(self.n_envs, dtype=bool)
@@ -300,6 +297,28 @@ class CGCore:
             success[idx] |= result.success
         if sub is not None:
             self.sim.write_back(sub, sub_slots)
-        self.graph.retire_agents(~self.sim.alive)  # destroyed agents leave the graph (module docstring)
-        self.moves_done[need > 0] = 0
+        self.end_interval(need > 0)
         return reward, ended, success
+
+    def decide(self, mu: np.ndarray) -> np.ndarray:
+        """Apply one adjustment per slot (the first half of :meth:`step`).
+
+        Args:
+            mu: adjustments ``(B, 4)`` int.
+
+        Returns:
+            ``(B,)`` env steps each slot must run before its next decision (0 inside a head-start step).
+
+        Raises:
+            ValueError: on a malformed ``mu`` (nothing changes).
+        """
+        changed = self.graph.apply(mu)
+        self._noop += (int((~changed.any(1)).sum()), self.n_envs)
+        self.moves_done += 1
+        return self.steps_until_next_decision()
+
+    def end_interval(self, finished: np.ndarray) -> None:
+        """Close the decision interval of the ``finished`` slots (``(B,)`` bool): destroyed agents leave the
+        graph (module docstring) and their head-start move count restarts."""
+        self.graph.retire_agents(~self.sim.alive)
+        self.moves_done[finished] = 0

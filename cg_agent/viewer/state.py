@@ -174,10 +174,8 @@ class ViewerSession:
         self._apply_pending()
         while self.need == 0:
             mu = np.asarray(self.act(core.observe(), core)).reshape(1, 4)
-            core.graph.apply(mu)
-            core.moves_done += 1
+            self.need = int(core.decide(mu)[0])
             self.decisions += 1
-            self.need = int(core.steps_until_next_decision()[0])
         self._forget_moved()
         result = core.sim.step(core.agent_actions(core.sim))
         self.episode_return += float(result.reward[0])
@@ -185,8 +183,7 @@ class ViewerSession:
         self.success = bool(result.success[0])
         self.need -= 1
         if self.need == 0 or self.ended:  # end of the decision interval, as in CGCore.step
-            core.graph.retire_agents(~core.sim.alive)
-            core.moves_done[:] = 0
+            core.end_interval(np.ones(1, dtype=bool))
             self.need = 0
         return True
 
