@@ -51,6 +51,8 @@ class AgentDictObs(VecEnvWrapper):
         with_state: add the global ``state`` key (MAPPO).
     """
 
+    venv: AgentVecEnv  # what __init__ accepts (VecEnvWrapper types it as any VecEnv)
+
     def __init__(self, venv: AgentVecEnv, with_state: bool = False) -> None:
         if not isinstance(venv, AgentVecEnv):
             raise ValueError(f"AgentDictObs wraps an AgentVecEnv, got {type(venv).__name__}")

@@ -29,7 +29,7 @@ one matmul per agent and layer.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, cast, overload
 
 import numpy as np
 import torch as th
@@ -97,6 +97,8 @@ class BankedMLP(nn.Module):
         """
         if self.n_banks == 1:
             return self._mlp(x, 0)
+        if groups is None:
+            raise ValueError(f"a BankedMLP of {self.n_banks} banks needs the batch's grouping by bank")
         chunks = x[groups.order].split(groups.counts)
         out = th.cat([self._mlp(c, n) for n, c in enumerate(chunks)])
         return out[groups.inverse]
@@ -123,6 +125,11 @@ class AgentMLPPolicy(ActorCriticPolicy):
     Raises:
         ValueError: on a space without the needed keys, an unknown ``critic``, or ``use_sde=True``.
     """
+
+    # what __init__ accepts (it checks both; SB3 types them as any space)
+    observation_space: spaces.Dict
+    action_space: spaces.Box
+    action_dist: DiagGaussianDistribution  # set by _build
 
     def __init__(
         self,
@@ -157,7 +164,7 @@ class AgentMLPPolicy(ActorCriticPolicy):
             raise ValueError(f"hidden must be a non-empty list of positive widths, got {hidden!r}")
         self.banked = bool(banked)
         self.critic_input = critic
-        self.n_agents = int(observation_space["agent"].high.max()) + 1
+        self.n_agents = int(cast(spaces.Box, observation_space["agent"]).high.max()) + 1  # AgentDictObs: a Box
         if optimizer_kwargs is None:
             optimizer_kwargs = {"eps": 1e-5} if optimizer_class == th.optim.Adam else {}
         super().__init__(
@@ -169,14 +176,18 @@ class AgentMLPPolicy(ActorCriticPolicy):
     def _build(self, lr_schedule: Schedule) -> None:
         n_banks = self.n_agents if self.banked else 1
         act_dim = int(np.prod(self.action_space.shape))
-        obs_dim = int(self.observation_space["obs"].shape[0])
-        critic_dim = int(self.observation_space[self.critic_input].shape[0])
+        # the observation keys of AgentDictObs are Boxes (gymnasium types a Dict's item as any space)
+        obs_dim = int(cast(spaces.Box, self.observation_space["obs"]).shape[0])
+        critic_dim = int(cast(spaces.Box, self.observation_space[self.critic_input]).shape[0])
         self.actor = BankedMLP(n_banks, [obs_dim, *self.hidden, act_dim], 0.01, self.activation_fn)
         self.critic = BankedMLP(n_banks if self.critic_input == "obs" else 1, [critic_dim, *self.hidden, 1], 1.0,
                                 self.activation_fn)
         self.log_std = nn.Parameter(th.full((n_banks, act_dim), float(self.log_std_init)))
         self.action_dist = DiagGaussianDistribution(act_dim)
-        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+        # torch types Optimizer.__init__ without ``lr`` (its subclasses take it); SB3 ignores the same line
+        self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+            self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+        )
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -187,7 +198,14 @@ class AgentMLPPolicy(ActorCriticPolicy):
         return data
 
     # ------------------------------------------------------------------ forward passes
+    @overload
+    def _heads(self, obs: PyTorchObs, value: Literal[True] = ...) -> tuple[DiagGaussianDistribution, th.Tensor]: ...
+
+    @overload
+    def _heads(self, obs: PyTorchObs, value: Literal[False]) -> tuple[DiagGaussianDistribution, None]: ...
+
     def _heads(self, obs: PyTorchObs, value: bool = True) -> tuple[DiagGaussianDistribution, th.Tensor | None]:
+        obs = cast(dict[str, th.Tensor], obs)  # a Dict observation space (checked in __init__): a dict of tensors
         x = obs["obs"].float()
         groups, log_std = None, self.log_std[0].expand(x.shape[0], -1)
         if self.banked:
@@ -209,7 +227,9 @@ class AgentMLPPolicy(ActorCriticPolicy):
         actions = dist.get_actions(deterministic=deterministic)
         return actions, values, dist.log_prob(actions)
 
-    def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def evaluate_actions(
+        self, obs: PyTorchObs, actions: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """Values ``(batch, 1)``, log-probabilities ``(batch,)`` and entropies ``(batch,)`` of given actions."""
         dist, values = self._heads(obs)
         return values, dist.log_prob(actions), dist.entropy()

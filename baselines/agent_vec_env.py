@@ -45,6 +45,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from cg_envs import get_entry
 from cg_envs.core.batched import BatchedSim
+from cg_envs.core.vec_seeding import seed_for_reset
 from cg_envs.vec_plumbing import SharedCoreVecEnvMixin
 
 
@@ -91,12 +92,8 @@ class AgentVecEnv(SharedCoreVecEnvMixin, VecEnv):
         Returns:
             Observations, shape ``(B * N, obs_dim)`` float32.
         """
-        seeds, N = self._seeds, self.n_agents
-        if all(s is not None for s in seeds) and seeds == [seeds[0] + k for k in range(self.num_envs)]:
-            self.sim.reset(seed=seeds[0])  # VecEnv.seed(s) gave slot k the seed s + k: env b gets s + b
-        else:
-            self.sim.seed_slots(seeds[::N])  # set by hand: env b takes the seed of its first slot b * N
-            self.sim.reset()
+        seed_for_reset(self.sim, self._seeds, slots_per_env=self.n_agents)  # env b is seeded s + b, not s + b * N
+        self.sim.reset()
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]

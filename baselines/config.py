@@ -10,11 +10,12 @@ method of a comparison trains on the same reward.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
-from cg_agent.train_config import PPOConfig, RunConfig, check_int, check_real, resolve_config_data
+from cg_agent.train_config import PPOConfig, RunConfig, embedded_config_path, resolve_config_data
+from cg_envs import get_entry
+from cg_envs.core.checks import check_int, check_real
 
 LEARNING_METHODS = ("ippo", "ippo_independent", "mappo")
 """Baselines trained with PPO on raw per-agent actions."""
@@ -63,8 +64,6 @@ class BaselineConfig(RunConfig):
         super().__post_init__()
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs must be a table of the env's settings, got {self.env_kwargs!r}")
-        from cg_envs import get_entry
-
         try:  # the env's own fields, before any env is built
             get_entry(self.env).load_config_cls().from_kwargs(**self.env_kwargs)
         except ValueError as exc:
@@ -77,10 +76,13 @@ class BaselineConfig(RunConfig):
 
 
 def default_baseline_config_path(env: str) -> Path:
-    """The embedded baseline config file of ``env``."""
-    if env not in ("aii", "hct"):
-        raise ValueError(f"unknown env {env!r}; known: ['aii', 'hct']")
-    return Path(str(resources.files("baselines") / "configs" / f"{env}.toml"))
+    """The embedded baseline config file of ``env`` (``baselines/configs/<env>.toml``).
+
+    Raises:
+        ValueError: an unknown env, or one without an embedded baseline config.
+    """
+    get_entry(env)
+    return embedded_config_path("baselines", env)
 
 
 def load_baseline_config(
@@ -92,7 +94,23 @@ def load_baseline_config(
         ValueError: an unknown method, key or value, or an unreadable file.
         FileNotFoundError: the config file does not exist.
     """
+    return BaselineConfig.from_dict(baseline_config_data(method, env, path, overrides, **top))
+
+
+def baseline_config_data(method: str, env: str | None, path: str | None = None,
+                         overrides: list[str] | None = None, **top: Any) -> dict[str, Any]:
+    """The resolved, not yet validated config dict that ``load_baseline_config`` validates.
+
+    Raises:
+        ValueError: an unknown method or env, an unreadable file, or a malformed override.
+        FileNotFoundError: the config file does not exist.
+    """
     if method not in METHODS:
         raise ValueError(f"unknown baseline {method!r}; known: {list(METHODS)}")
-    file = Path(path) if path is not None else default_baseline_config_path(env)
-    return BaselineConfig.from_dict(resolve_config_data(file, overrides, env=env, method=method, **top))
+    if path is not None:
+        file = Path(path)
+    elif env is not None:
+        file = default_baseline_config_path(env)
+    else:
+        raise ValueError("give --env or --config for a baseline run")
+    return resolve_config_data(file, overrides, env=env, method=method, **top)

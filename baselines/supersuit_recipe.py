@@ -57,6 +57,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from supersuit.multiagent_wrappers.black_death import black_death_par
 
 from cg_envs import get_entry
+from cg_envs.core.checks import check_int
 
 __all__ = ["supersuit_vec_env"]
 
@@ -109,7 +110,8 @@ class _SeededReset(VecEnvWrapper):
             obs = self.venv.reset()
         else:
             # SuperSuit's SB3 wrapper would call ConcatVecEnv.seed (missing); its ConcatVecEnv seeds env k with s + k
-            obs, self.venv.reset_infos = self.venv.venv.reset(seed=self._seed)
+            # (SuperSuit has no type information: SB3 types the wrapper's .venv as an SB3 VecEnv, not a ConcatVecEnv)
+            obs, self.venv.reset_infos = self.venv.venv.reset(seed=self._seed)  # type: ignore[attr-defined]
             self._seed = None
         self.reset_infos = self.venv.reset_infos
         return obs
@@ -134,8 +136,7 @@ def supersuit_vec_env(env: str, n_envs: int, **env_kwargs: Any) -> VecEnv:
         ValueError: on an unknown env name (listing the known ones), an unknown or out-of-range config
             keyword (the config's message), or ``n_envs`` not an integer >= 1.
     """
-    if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-        raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    check_int("n_envs", n_envs, 1)
     par = get_entry(env).load_module().parallel_env(**env_kwargs)
     n_agents = len(par.possible_agents)
     vec = supersuit.pettingzoo_env_to_vec_env_v1(_BlackDeathEnds(par))

@@ -223,13 +223,11 @@ def floor_summary(cfg: BaselineConfig) -> RolloutSummary:
 
         policy = make_policy(cfg.env, cfg.method, seed=cfg.seed)
         return evaluate_raw(cfg.env, policy, cfg.eval_episodes, seed=EVAL_SEED_BASE, **cfg.env_kwargs)
-    from baselines.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
+    from cg_agent.env_specs import cg_spec
     from cg_agent.evaluation import evaluate_controller, scripted_controller
+    from cg_agent.scripted_cg import RandomAdjustments
     from cg_agent.train_config import load_config
 
     cg = load_config(cfg.env).cg_config()
-    if cfg.method == "random_cg":
-        policy = RandomAdjustments(seed=cfg.seed)
-    else:
-        policy = ScriptedCGAII() if cfg.env == "aii" else ScriptedCGHCT()
+    policy = RandomAdjustments(seed=cfg.seed) if cfg.method == "random_cg" else cg_spec(cfg.env).scripted()
     return evaluate_controller(scripted_controller(policy), cg, cfg.eval_episodes)

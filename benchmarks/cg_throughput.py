@@ -25,9 +25,9 @@ import time
 
 import numpy as np
 
-from baselines.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
 from cg_agent.cg_core import CGConfig
 from cg_agent.cg_vec_env import CGVecEnv
+from cg_agent.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
 from cg_envs import get_entry
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

@@ -1,11 +1,11 @@
 """Learning speed of CG-MARL: episodes and wall-clock until the evaluation success first reaches 80/90/95%.
 
-    python benchmarks/learning_speed.py --case small --minutes 10     # AII 6 hunters / 2 invaders / 3 landmarks
-    python benchmarks/learning_speed.py --case full --minutes 60      # full AII
+    python benchmarks/learning_speed.py --case small --minutes 10     # the aii_small demo (the main job)
+    python benchmarks/learning_speed.py --case full --minutes 60      # the paper's AII (cg_agent/configs/aii.toml)
     python benchmarks/learning_speed.py --runs runs/aii/cg_marl/seed0 # read finished runs, no training
 
-Each case trains with the embedded AII config (plus the case's overrides) into ``--out-root/<case>`` and then
-reads that run's ``eval.csv``. Evaluations are deterministic, on the fixed evaluation seeds.
+Each case trains its embedded config (``CASES``) into ``--out-root/<case>_seed<S>`` and then reads that run's
+``eval.csv``. Evaluations are deterministic, on the fixed evaluation seeds.
 """
 
 from __future__ import annotations
@@ -14,9 +14,8 @@ import argparse
 import csv
 from pathlib import Path
 
-from cg_agent.train_config import SMALL_AII_OVERRIDES
-
-CASES = {"small": SMALL_AII_OVERRIDES, "full": []}
+CASES = {"small": "aii_small", "full": "aii"}
+"""Case -> the embedded config (preset) it trains."""
 THRESHOLDS = (0.8, 0.9, 0.95)
 
 
@@ -65,7 +64,7 @@ def main() -> None:
 
         for case in args.case:
             run = Path(args.out_root) / f"{case}_seed{args.seed}"
-            cfg = load_config("aii", None, CASES[case], seed=args.seed, minutes=args.minutes)
+            cfg = load_config(None, CASES[case], seed=args.seed, minutes=args.minutes, episodes=None)
             train(cfg, run, progress=False)
             report(case, run)
 

@@ -14,9 +14,9 @@ import argparse
 
 import numpy as np
 
-from baselines.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
 from cg_agent.cg_core import CGConfig
 from cg_agent.evaluation import evaluate_controller, scripted_controller
+from cg_agent.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
 from cg_envs.policies import RandomPolicy, ScriptedAII, ScriptedHCT
 from cg_envs.rollout import RolloutSummary, evaluate_raw
 

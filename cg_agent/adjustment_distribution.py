@@ -103,7 +103,7 @@ class AdjustmentDistribution(Distribution):
         """Not used: the policy computes the source and destination logits from its graph tokens."""
         raise NotImplementedError("AdjustmentDistribution takes its logits from CGAttentionPolicy's heads")
 
-    def proba_distribution(  # type: ignore[override]
+    def proba_distribution(
         self,
         ac_src_logits: th.Tensor,
         ac_dst_logits: th.Tensor,
@@ -158,12 +158,12 @@ class AdjustmentDistribution(Distribution):
         ac, cd = self._halves()
         return th.stack([*ac.mode(), *cd.mode()], dim=1)
 
-    def actions_from_params(self, *logits: th.Tensor, deterministic: bool = False) -> th.Tensor:  # type: ignore[override]
+    def actions_from_params(self, *logits: th.Tensor, deterministic: bool = False) -> th.Tensor:
         """Set the four logit tensors (see :meth:`proba_distribution`) and return actions."""
         self.proba_distribution(*logits)
         return self.get_actions(deterministic=deterministic)
 
-    def log_prob_from_params(self, *logits: th.Tensor) -> tuple[th.Tensor, th.Tensor]:  # type: ignore[override]
+    def log_prob_from_params(self, *logits: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Set the four logit tensors, sample actions and return them with their log-probabilities."""
         actions = self.actions_from_params(*logits)
         return actions, self.log_prob(actions)

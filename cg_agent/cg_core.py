@@ -40,31 +40,27 @@ sources (a cluster with no active member, a target no cluster serves) are no-ops
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import gymnasium
 import numpy as np
 
 from cg_agent.cluster_actions import ClusterContext, get_cluster_action
+from cg_agent.env_specs import SCHEDULE_FIELDS, cg_spec
 from cg_agent.graph import CooperationGraph
-from cg_agent.targets import make_targets
 from cg_envs import get_entry
 from cg_envs.core.batched import check_positive_int
 from cg_envs.core.kinematics import unit
 
-# the reference TSD schedule per env and the paper's K = 6 in both experiments
-ENV_DEFAULTS = {
-    "aii": dict(n_clusters=6, t_deg=5, head_start_steps=1, head_start_moves=15),
-    "hct": dict(n_clusters=6, t_deg=25, head_start_steps=4, head_start_moves=3),
-}
-
 
 @dataclass(frozen=True)
 class CGConfig:
-    """Configuration of the Cooperation Graph env. ``None`` fields take the env's default (``ENV_DEFAULTS``)."""
+    """Configuration of the Cooperation Graph env. ``None`` fields take the env's default
+    (``cg_agent.env_specs``: the reference schedule and the paper's K = 6)."""
 
     env: str = "aii"
-    """Benchmark: "aii" or "hct"."""
+    """Benchmark: a registered env whose entry names CG facts (built in: "aii", "hct")."""
     env_kwargs: dict = field(default_factory=dict)
     """Keyword arguments of the benchmark (its config fields)."""
     n_clusters: int | None = None
@@ -87,7 +83,7 @@ class CGConfig:
     """Seed of the initial-graph draw (fixed for a whole run, restored at every reset)."""
 
     def __post_init__(self) -> None:
-        get_entry(self.env)
+        cg_spec(self.env)
         if not isinstance(self.env_kwargs, dict):
             raise ValueError(f"env_kwargs must be a dict, got {type(self.env_kwargs).__name__}")
         for name in ("n_clusters", "t_deg", "head_start_moves"):
@@ -100,11 +96,21 @@ class CGConfig:
         check_positive_int("init_draws", self.init_draws)
         get_cluster_action(self.cluster_action)
 
-    def resolved(self) -> CGConfig:
-        """A copy with every ``None`` replaced by the env's default."""
-        defaults = ENV_DEFAULTS[self.env]
-        return dataclasses.replace(
-            self, **{k: v for k, v in defaults.items() if getattr(self, k) is None}
+    def resolved(self) -> ResolvedCGConfig:
+        """The same configuration with every ``None`` schedule field replaced by the env's default."""
+        d = cg_spec(self.env).defaults
+        return ResolvedCGConfig(
+            env=self.env,
+            env_kwargs=self.env_kwargs,
+            n_clusters=d["n_clusters"] if self.n_clusters is None else self.n_clusters,
+            t_deg=d["t_deg"] if self.t_deg is None else self.t_deg,
+            head_start_steps=d["head_start_steps"] if self.head_start_steps is None else self.head_start_steps,
+            head_start_moves=d["head_start_moves"] if self.head_start_moves is None else self.head_start_moves,
+            cluster_action=self.cluster_action,
+            lead=self.lead,
+            gathering_points=self.gathering_points,
+            init_draws=self.init_draws,
+            graph_seed=self.graph_seed,
         )
 
     @classmethod
@@ -117,6 +123,36 @@ class CGConfig:
         return cls(**d)
 
 
+@dataclass(frozen=True)
+class ResolvedCGConfig:
+    """A ``CGConfig`` whose schedule fields (``cg_agent.env_specs.SCHEDULE_FIELDS``) are filled in: what
+    ``CGConfig.resolved()`` returns and what ``CGCore`` runs. The fields of ``CGConfig``, in its order, with
+    the same meaning and checks, the schedule fields never ``None``; ``gathering_points`` may still be ``None``
+    (the env's target table decides)."""
+
+    env: str
+    env_kwargs: dict
+    n_clusters: int
+    t_deg: int
+    head_start_steps: int
+    head_start_moves: int
+    cluster_action: str
+    lead: float
+    gathering_points: bool | None
+    init_draws: int
+    graph_seed: int
+
+    def __post_init__(self) -> None:
+        CGConfig(**{f.name: getattr(self, f.name) for f in dataclasses.fields(self)})  # CGConfig's checks
+        unset = [k for k in SCHEDULE_FIELDS if getattr(self, k) is None]
+        if unset:
+            raise ValueError(f"a resolved CG config needs {unset} (CGConfig.resolved() fills them)")
+
+    def resolved(self) -> ResolvedCGConfig:
+        """Itself (already resolved), so that either kind of config can be resolved the same way."""
+        return self
+
+
 class CGCore:
     """``B`` controllers, each adjusting the Cooperation Graph of its own env slot.
 
@@ -125,17 +161,18 @@ class CGCore:
         n_envs: number of slots ``B``.
 
     Attributes:
+        config: the resolved configuration.
         sim: the batched benchmark core.
         graph: the batched Cooperation Graph.
         moves_done: decisions already made at the current head-start env step, ``(B,)`` int.
     """
 
-    def __init__(self, config: CGConfig, n_envs: int) -> None:
+    def __init__(self, config: CGConfig | ResolvedCGConfig, n_envs: int) -> None:
         self.config = cfg = config.resolved()
         entry = get_entry(cfg.env)
         self.sim = entry.load_sim_cls()(entry.load_config_cls().from_kwargs(**cfg.env_kwargs), n_envs=n_envs)
         self.n_envs = self.sim.n_envs
-        self.targets = make_targets(cfg.env, self.sim, cfg.gathering_points)
+        self.targets = cg_spec(cfg.env).targets(self.sim, cfg.gathering_points)
         self.n_agents, self.n_clusters, self.n_targets = self.sim.n_agents, cfg.n_clusters, self.targets.n_targets
         self.graph = CooperationGraph(self.n_envs, self.n_agents, self.n_clusters, self.n_targets)
         rng = np.random.default_rng(cfg.graph_seed)
@@ -145,7 +182,8 @@ class CGCore:
         self.graph.set_init(init_c, init_t)
         self.cluster_action = get_cluster_action(cfg.cluster_action)
         self.moves_done = np.zeros(self.n_envs, dtype=np.int64)
-        self.env_step_hook = None  # optional f(core) called after every env step of the full batch (rendering)
+        # optional f(core) called after every env step of the full batch (rendering)
+        self.env_step_hook: Callable[[CGCore], None] | None = None
         self.env_steps = 0  # env slot-steps run so far (all slots together), for throughput and budgets
         self._noop = np.zeros(2, dtype=np.int64)  # (no-op decisions, decisions) since the last pop
         N, K, T = self.n_agents, self.n_clusters, self.n_targets
@@ -249,10 +287,9 @@ class CGCore:
         self._noop[:] = 0
         return float(noop / total) if total else float("nan")
 
-    def _agent_kinematics(self, sim) -> tuple[np.ndarray, np.ndarray]:
-        if self.config.env == "aii":
-            return sim.hunter_pos, sim.hunter_vel
-        return sim.worker_pos, sim.worker_vel
+    @staticmethod
+    def _agent_kinematics(sim) -> tuple[np.ndarray, np.ndarray]:
+        return sim.agent_pos, sim.agent_vel
 
     def step(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Apply one adjustment per slot, then run each slot's env up to its next decision.

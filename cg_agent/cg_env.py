@@ -13,7 +13,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
-from cg_agent.cg_core import CGConfig, CGCore
+from cg_agent.cg_core import CGConfig, CGCore, ResolvedCGConfig
 from cg_envs import get_entry
 
 
@@ -27,7 +27,9 @@ class CGEnv(gymnasium.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, config: CGConfig | None = None, render_mode: str | None = None) -> None:
+    def __init__(
+        self, config: CGConfig | ResolvedCGConfig | None = None, render_mode: str | None = None
+    ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.core = CGCore(config if config is not None else CGConfig(), 1)

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env import VecEnv
 
-from cg_agent.cg_core import CGConfig, CGCore
+from cg_agent.cg_core import CGConfig, CGCore, ResolvedCGConfig
+from cg_envs.core.vec_seeding import seed_for_reset
 from cg_envs.vec_plumbing import SharedCoreVecEnvMixin
 
 
@@ -29,7 +30,7 @@ class CGVecEnv(SharedCoreVecEnvMixin, VecEnv):
         n_envs: number of slots.
     """
 
-    def __init__(self, config: CGConfig | None = None, n_envs: int = 8) -> None:
+    def __init__(self, config: CGConfig | ResolvedCGConfig | None = None, n_envs: int = 8) -> None:
         self.core = CGCore(config if config is not None else CGConfig(), n_envs)
         self.config = self.core.config
         self.render_mode = None
@@ -39,12 +40,8 @@ class CGVecEnv(SharedCoreVecEnvMixin, VecEnv):
     # ------------------------------------------------------------------------------------------- VecEnv API
     def reset(self) -> dict[str, np.ndarray]:
         """Reset every slot, using the seeds given to ``seed()`` (if any) once."""
-        seeds = self._seeds
-        if all(s is not None for s in seeds) and seeds == [seeds[0] + b for b in range(self.num_envs)]:
-            self.core.reset(seed=seeds[0])
-        else:
-            self.core.sim.seed_slots(self._seeds)
-            self.core.reset()
+        seed_for_reset(self.core.sim, self._seeds)
+        self.core.reset()
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]

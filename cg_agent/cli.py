@@ -59,26 +59,36 @@ def _default_run(env: str, method: str, seed: int) -> str:
 def _cmd_train(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from cg_agent.train import train
-    from cg_agent.train_config import load_config
+    from cg_agent.methods import get_method, method_of_run
 
     if args.env is None and args.config is None and not args.resume:
-        raise ValueError("--env is required for a new run (aii or hct), unless --config names a file or preset")
+        raise ValueError("--env is required for a new run, unless --config names a file or preset")
     if args.resume and args.run_dir is None and args.env is None:
         raise ValueError("--resume needs --run-dir (or --env and --seed to find the default run directory)")
     if args.resume:
-        run = Path(args.run_dir or _default_run(args.env, "cg_marl", args.seed if args.seed is not None else 0))
-        summary = train(None, run, resume=True, episodes=args.episodes, minutes=args.minutes,
-                        progress=not args.no_progress, env=args.env)
+        name = args.method or "cg_marl"
+        run = Path(args.run_dir or _default_run(args.env, name, args.seed if args.seed is not None else 0))
+        method = get_method(args.method) if args.method else method_of_run(run)
+        if not method.learns:
+            raise ValueError(f"{method.name} does not learn: nothing to resume")
+        summary = method.train(None, run, resume=True, episodes=args.episodes, minutes=args.minutes,
+                               progress=not args.no_progress, env=args.env)
     else:
-        cfg = load_config(args.env, args.config, args.set, seed=args.seed, episodes=args.episodes,
-                          minutes=args.minutes)
-        run = Path(args.run_dir or _default_run(_run_name(args.config, cfg.env), "cg_marl", cfg.seed))
-        summary = train(cfg, run, progress=not args.no_progress)
+        method = get_method(args.method or "cg_marl")
+        cfg = method.load_config(args.env, args.config, args.set, seed=args.seed, episodes=args.episodes,
+                                 minutes=args.minutes)
+        run = Path(args.run_dir or _default_run(_run_name(args.config, cfg.env), method.name, cfg.seed))
+        summary = method.train(cfg, run, progress=not args.no_progress)
     print(json.dumps(summary))
-    print(f"results in {run}/ (config.json, progress.csv, eval.csv, summary.json, tb/, checkpoints/)")
+    print(f"results in {run}/ (config.json, eval.csv, summary.json" +
+          (", progress.csv, tb/, checkpoints/)" if method.learns else ")"))
     if args.gif:
-        _write_success_gif(run, args.gif)
+        if method.replay_graph is not None:
+            from cg_agent.method_cg import write_success_gif
+
+            print(write_success_gif(method, run, args.gif))
+        else:
+            print(method.record_gif(run, "best", args.gif, None))
     return 0
 
 
@@ -91,72 +101,43 @@ def _run_name(config: str | None, env: str) -> str:
     return config if config is not None and not Path(config).exists() and config in preset_names() else env
 
 
-def _write_success_gif(run, path: str, tries: int = 20) -> None:
-    """Write the first successful one of the run's first ``tries`` evaluation episodes (best checkpoint) as a
-    GIF (``cg-agent render``'s frames), or evaluation episode 0 when none succeeds; print which and where."""
-    from cg_agent.render_run import replay, write_gif
-    from cg_agent.train import load_run_model
-    from cg_envs.rollout import eval_seeds
-
-    cfg, model, graph_init = load_run_model(run, "best")
-    seeds = eval_seeds(tries)
-    chosen = next((k for k, s in enumerate(seeds) if replay(cfg, model, graph_init, s, frames=False)["success"]), None)
-    out = replay(cfg, model, graph_init, seeds[chosen or 0])
-    write_gif(out["frames"], path)
-    what = (f"evaluation episode {chosen}, a success" if chosen is not None
-            else f"evaluation episode 0: none of the first {tries} succeeded")
-    print(f"GIF written to {path} ({what}, return {out['return']:.2f}, best checkpoint)")
-
-
 def _cmd_baseline(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    """``cg-agent baseline NAME``: ``cg-agent train --method NAME`` (kept for its shorter spelling)."""
+    args.method, args.gif = args.name, None
+    return _cmd_train(args)
 
-    from baselines.config import LEARNING_METHODS, load_baseline_config
-    from baselines.train import train_baseline
 
-    if args.resume and args.name not in LEARNING_METHODS:
-        raise ValueError(f"{args.name} does not learn: nothing to resume (learning: {list(LEARNING_METHODS)})")
-    run = Path(args.run_dir or _default_run(args.env, args.name, args.seed if args.seed is not None else 0))
-    if args.resume:
-        summary = train_baseline(None, run, resume=True, episodes=args.episodes, minutes=args.minutes,
-                                 progress=not args.no_progress, env=args.env, method=args.name)
-    else:
-        cfg = load_baseline_config(args.name, args.env, args.config, args.set, seed=args.seed,
-                                   episodes=args.episodes, minutes=args.minutes)
-        summary = train_baseline(cfg, run, progress=not args.no_progress)
-    print(json.dumps(summary))
-    print(f"results in {run}/")
+def _cmd_methods(args: argparse.Namespace) -> int:
+    from cg_agent.methods import get_method, method_names
+
+    for name in method_names():
+        m = get_method(name)
+        print(f"{name:18s} {'learns' if m.learns else 'reference':9s}  {m.summary}")
     return 0
 
 
-def _is_baseline_run(run) -> bool:
-    """Whether a run directory holds a ``cg-agent baseline`` run (its config names a method)."""
-    from cg_agent.run_dir import read_config
+def _graph_method(run, what: str):
+    """The method of ``run``, which must have a Cooperation Graph for ``what``."""
+    from cg_agent.methods import method_of_run
 
-    return "method" in read_config(run)
+    method = method_of_run(run)
+    if method.replay_graph is None:
+        raise ValueError(f"{run} is a {method.name} run: it has no Cooperation Graph to {what}")
+    return method
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from cg_agent.methods import method_of_run
+    from cg_agent.run_dir import read_config
+
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
     run = Path(args.run)
-    if _is_baseline_run(run):
-        from baselines.train import load_baseline_run
-        from cg_envs.rollout import EVAL_SEED_BASE, evaluate_raw
-
-        cfg, policy = load_baseline_run(run, args.checkpoint)
-        summary = evaluate_raw(cfg.env, policy, args.episodes, seed=EVAL_SEED_BASE, **cfg.env_kwargs)
-    else:
-        from cg_agent.evaluation import evaluate_controller, model_controller
-        from cg_agent.train import load_run_model
-
-        cfg, model, graph_init = load_run_model(run, args.checkpoint)
-        summary = evaluate_controller(model_controller(model), cfg.cg_config(), args.episodes,
-                                      graph_init=graph_init)
+    summary = method_of_run(run).evaluate(run, args.checkpoint, args.episodes)
     out = summary.as_dict()
-    out.update(run=args.run, checkpoint=args.checkpoint, env=cfg.env)
+    out.update(run=args.run, checkpoint=args.checkpoint, env=read_config(run).get("env"))
     print(json.dumps(out))
     return 0
 
@@ -164,41 +145,23 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _cmd_render(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from cg_agent.render_run import replay, write_dashboard, write_gif
-    from cg_agent.train import load_run_model
+    from cg_agent.methods import method_of_run
 
     out = Path(args.gif if args.command == "render" else args.png)
     if out.is_dir():  # matplotlib would silently write OUT.png beside it instead
         raise ValueError(f"{'--gif' if args.command == 'render' else '--png'} {out} is a directory, not a file path")
     if not out.parent.is_dir():  # fail before the replay, not after it
         raise ValueError(f"the directory of {out} does not exist")
-    if _is_baseline_run(Path(args.run)):
-        return _render_baseline(args)
-    cfg, model, graph_init = load_run_model(Path(args.run), args.checkpoint)
-    kwargs = {} if args.seed is None else {"seed": args.seed}
+    run = Path(args.run)
     if args.command == "render":
-        out = replay(cfg, model, graph_init, **kwargs)
-        write_gif(out["frames"], args.gif)
-        print(f"wrote {len(out['frames'])} frames to {args.gif} (return {out['return']:.2f}, success {out['success']})")
-    else:
-        out = replay(cfg, model, graph_init, frames=False, **kwargs)
-        write_dashboard(out, args.png, title=f"{cfg.env} {args.run} (return {out['return']:.2f})")
-        print(f"wrote {args.png} ({len(out['cluster_of'])} env steps, {len(out['decisions'])} decisions)")
-    return 0
+        print(method_of_run(run).record_gif(run, args.checkpoint, args.gif, args.seed))
+        return 0
+    from cg_agent.render_run import replay, write_dashboard
 
-
-def _render_baseline(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from baselines.train import load_baseline_run
-    from cg_envs.rollout import EVAL_SEED_BASE, record_gif
-
-    if args.command == "dashboard":
-        raise ValueError(f"{args.run} is a raw-action baseline run: it has no Cooperation Graph to draw")
-    cfg, policy = load_baseline_run(Path(args.run), args.checkpoint)
-    seed = EVAL_SEED_BASE if args.seed is None else args.seed
-    n = record_gif(cfg.env, policy, args.gif, seed=seed, **cfg.env_kwargs)
-    print(f"wrote {n} frames to {args.gif}")
+    cfg, model, graph_init = _graph_method(run, "draw").replay_graph(run, args.checkpoint)
+    hist = replay(cfg, model, graph_init, frames=False, **({} if args.seed is None else {"seed": args.seed}))
+    write_dashboard(hist, args.png, title=f"{cfg.env} {args.run} (return {hist['return']:.2f})")
+    print(f"wrote {args.png} ({len(hist['cluster_of'])} env steps, {len(hist['decisions'])} decisions)")
     return 0
 
 
@@ -221,7 +184,8 @@ def _sweep_command(args: argparse.Namespace) -> str:
     import shlex
 
     words = ["cg-agent", "sweep"]
-    for flag, value in (("--file", args.file), ("--env", args.env), ("--config", args.config),
+    for flag, value in (("--file", args.file), ("--method", args.method), ("--env", args.env),
+                        ("--config", args.config),
                         ("--seeds", args.seeds), ("--episodes", args.episodes), ("--minutes", args.minutes),
                         ("--sweep-dir", args.sweep_dir), ("--address", args.address),
                         ("--max-concurrent", args.max_concurrent)):
@@ -238,7 +202,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from cg_agent.sweep_grid import spec_from_args
 
     spec = spec_from_args(args.env, args.grid, args.seeds, args.episodes, args.minutes, args.config, args.set,
-                          file=args.file)
+                          file=args.file, method=args.method)
     summary = run_sweep(spec, Path(args.sweep_dir), address=args.address, max_concurrent=args.max_concurrent,
                         progress=not args.no_progress, command=_sweep_command(args))
     print(summary_markdown(summary["records"]), end="")
@@ -254,18 +218,14 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from cg_agent.viewer.state import ViewerSession, make_act
 
     if (args.run is None) == (args.env is None):
-        raise ValueError("give a run directory (RUN) or --env aii|hct (scripted and random controllers), not both")
+        raise ValueError("give a run directory (RUN) or --env ENV (scripted and random controllers), not both")
     controller = args.controller or ("trained" if args.run is not None else "scripted")
     if not 0 <= args.port < 65536:
         raise ValueError(f"--port must be in [0, 65535], got {args.port}")
     model, graph_init = None, None
     if args.run is not None:
         run = Path(args.run)
-        if _is_baseline_run(run):
-            raise ValueError(f"{run} is a raw-action baseline run: it has no Cooperation Graph to show")
-        from cg_agent.train import load_run_model
-
-        cfg, model, graph_init = load_run_model(run, args.checkpoint)
+        cfg, model, graph_init = _graph_method(run, "show").replay_graph(run, args.checkpoint)
         cg_config, env = cfg.cg_config(), cfg.env
     else:
         if controller == "trained":
@@ -309,36 +269,50 @@ def _add_run_args(p: argparse.ArgumentParser, config_file: str, set_example: str
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cg-agent`` (one subparser per subcommand)."""
+    from cg_agent.env_specs import cg_env_names
+    from cg_agent.methods import method_names
+    from cg_envs import env_names
+
     parser = _Parser(prog="cg-agent", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("rollout", help="run a scripted or random raw-action policy and print its success rate")
-    p.add_argument("--env", choices=["aii", "hct"], default="aii")
+    p.add_argument("--env", choices=env_names(), default="aii")
     p.add_argument("--policy", choices=["scripted", "random"], default="scripted")
     p.add_argument("--episodes", type=int, default=20, help="episodes, seeded seed, seed+1, ...")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--gif", default=None, help="also write episode 0 as an animated GIF to this path")
     p.set_defaults(func=_cmd_rollout)
 
-    p = sub.add_parser("train", help="train CG-MARL (dual-clip PPO, attention policy) on a benchmark")
-    p.add_argument("--env", choices=["aii", "hct"], default=None, help="benchmark (required for a new run)")
-    _add_run_args(p, "cg_agent/configs/ENV.toml; embedded presets by name: aii_small (a small demo), aii, hct",
-                  "ppo.n_epochs=8 --set cg.t_deg=10", "runs/ENV/cg_marl/seedS, runs/PRESET/... for a preset")
+    envs, methods = env_names(), method_names()
+    cg_envs = cg_env_names()
+    p = sub.add_parser("train", help="train a method on a benchmark (default CG-MARL: dual-clip PPO, attention policy)",
+                       description="Train (or resume) any registered method (`cg-agent methods` lists them) "
+                       "through the shared loop: budgets, progress.csv/eval.csv, evaluation on the fixed seeds, "
+                       "TensorBoard, checkpoints, resume. Floors and ceilings are evaluated once instead.")
+    p.add_argument("--method", choices=methods, default=None, help="method (default cg_marl; on --resume: the run's)")
+    p.add_argument("--env", choices=envs, default=None, help="benchmark (required for a new run)")
+    _add_run_args(p, "the method's ENV.toml (cg_marl: cg_agent/configs/ENV.toml; embedded presets by name: "
+                  "aii_small (a small demo), aii, hct, hct_t15)",
+                  "ppo.n_epochs=8 --set cg.t_deg=10", "runs/ENV/METHOD/seedS, runs/PRESET/... for a preset")
     p.add_argument("--gif", default=None, metavar="PATH",
-                   help="after training, write a successful evaluation episode of the best checkpoint as a GIF")
+                   help="after training, write an evaluation episode of the best checkpoint as a GIF (CG-MARL: "
+                   "the first successful one of 20)")
     p.set_defaults(func=_cmd_train)
 
-    from baselines.config import METHODS
-
-    p = sub.add_parser("baseline", help="train a raw-action PPO baseline, or evaluate a floor/ceiling, as a run",
+    p = sub.add_parser("baseline", help="train a baseline, or evaluate a floor/ceiling, as a run (= train --method)",
                        description="Learning baselines (ippo, ippo_independent, mappo) train with the budgets, "
                        "run directory, metrics, evaluation seeds, progress bar and resume of `cg-agent train`; "
                        "floors and ceilings (random, random_cg, scripted, scripted_cg) are evaluated once on the "
-                       "evaluation seeds and written as a run directory for `cg-agent compare`.")
-    p.add_argument("name", choices=list(METHODS), help="baseline")
-    p.add_argument("--env", choices=["aii", "hct"], required=True, help="benchmark")
+                       "evaluation seeds and written as a run directory for `cg-agent compare`. The same as "
+                       "`cg-agent train --method NAME`.")
+    p.add_argument("name", choices=[m for m in methods if m != "cg_marl"], help="baseline (any registered method)")
+    p.add_argument("--env", choices=envs, required=True, help="benchmark")
     _add_run_args(p, "baselines/configs/ENV.toml", "ppo.n_epochs=8 --set net.hidden=[128,128]",
                   "runs/ENV/NAME/seedS")
     p.set_defaults(func=_cmd_baseline)
+
+    p = sub.add_parser("methods", help="list the registered methods (built in, installed, registered in-process)")
+    p.set_defaults(func=_cmd_methods)
 
     p = sub.add_parser("evaluate", help="evaluate a trained run on the fixed evaluation seeds")
     p.add_argument("run", help="run directory")
@@ -369,7 +343,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Each trial is an ordinary run directory SWEEP/<cell>/seed<S>, trained as "
                        "`cg-agent train` trains (checkpoint after every update); re-running the same command "
                        "skips finished trials and resumes the others. Needs the `sweep` extra (Ray).")
-    p.add_argument("--env", choices=["aii", "hct"], default=None, help="benchmark (or the sweep file's)")
+    p.add_argument("--method", choices=methods, default=None, help="method of every trial (default cg_marl, or "
+                   "the sweep file's); it must be installed (Ray workers load it by its entry point)")
+    p.add_argument("--env", choices=envs, default=None, help="benchmark (or the sweep file's)")
     p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="a setting and its values (TOML literals), e.g. --grid cg.n_clusters=3,4,6; several "
                    "--grid make a product")
@@ -402,7 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "cg-agent view --env hct --controller random --seed 3; "
                        "cg-agent view runs/aii/cg_marl/seed0 --port 8800 (the run's trained policy)")
     p.add_argument("run", nargs="?", default=None, help="CG-MARL run directory (its env, config and best checkpoint)")
-    p.add_argument("--env", choices=["aii", "hct"], default=None,
+    p.add_argument("--env", choices=cg_envs, default=None,
                    help="benchmark without a run (scripted or random controller, default CG settings)")
     p.add_argument("--controller", choices=["trained", "scripted", "random"], default=None,
                    help="who adjusts the graph: the run's trained policy (default with RUN), the scripted CG "
@@ -425,13 +401,14 @@ EXTRA_OF_MODULE = {"torch": "agent", "stable_baselines3": "agent", "tqdm": "agen
 
 def missing_extra(exc: ImportError) -> str | None:
     """The install hint for an ``ImportError`` caused by a module that one of our extras installs, else None."""
-    while exc is not None:
-        if isinstance(exc, ModuleNotFoundError) and exc.name:
-            extra = EXTRA_OF_MODULE.get(exc.name.split(".")[0])
+    cause: BaseException | None = exc  # the chain of causes holds any exception, not only ImportErrors
+    while cause is not None:
+        if isinstance(cause, ModuleNotFoundError) and cause.name:
+            extra = EXTRA_OF_MODULE.get(cause.name.split(".")[0])
             if extra is not None:
-                return (f"{exc.name} is not installed; install the '{extra}' extra: pip install \"cg-marl[{extra}]\" "
+                return (f"{cause.name} is not installed; install the '{extra}' extra: pip install \"cg-marl[{extra}]\" "
                         f"(from a clone: pip install -e \".[{extra}]\")")
-        exc = exc.__cause__
+        cause = cause.__cause__
     return None
 
 
@@ -439,7 +416,7 @@ def _resume_command(args: argparse.Namespace, run) -> str:
     """The command line that resumes the run an interrupted ``train``/``baseline`` was writing."""
     if args.command == "baseline":
         return f"cg-agent baseline {args.name} --env {args.env} --resume --run-dir {run}"
-    return f"cg-agent train --resume --run-dir {run}"
+    return f"cg-agent train --resume --run-dir {run}"  # the run's config.json names its method
 
 
 def _one_line(exc: BaseException) -> str:

@@ -10,14 +10,18 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cg_agent.cg_core import CGConfig, CGCore
+from cg_agent.cg_core import CGConfig, CGCore, ResolvedCGConfig
 from cg_envs.rollout import EVAL_SEED_BASE, RolloutSummary, first_episodes
 
 Controller = Callable[[dict[str, np.ndarray], CGCore], np.ndarray]
 
 
 def evaluate_controller(
-    act: Controller, cg_config: CGConfig, episodes: int, seed: int = EVAL_SEED_BASE, graph_init=None
+    act: Controller,
+    cg_config: CGConfig | ResolvedCGConfig,
+    episodes: int,
+    seed: int = EVAL_SEED_BASE,
+    graph_init=None,
 ) -> RolloutSummary:
     """Run ``episodes`` seeded episodes of a controller.
 

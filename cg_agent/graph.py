@@ -49,8 +49,11 @@ and the human overrides :meth:`assign_agent` / :meth:`designate_cluster`, which 
 from __future__ import annotations
 
 import operator
+from typing import Any
 
 import numpy as np
+
+from cg_envs.core.checks import check_int
 
 __all__ = ["CooperationGraph"]
 
@@ -60,14 +63,10 @@ _MU_COLUMNS = ("ac_src", "ac_dst", "cd_src", "cd_dst")
 
 def _check_count(name: str, value: object) -> int:
     """Return ``value`` as a Python int >= 1, or raise ``ValueError`` naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    if value < 1:
-        raise ValueError(f"{name} must be >= 1, got {value}")
-    return int(value)
+    return check_int(name, value, 1)
 
 
-def _check_index(name: str, value: object, upper: int) -> int:
+def _check_index(name: str, value: Any, upper: int) -> int:
     """Return ``value`` as a Python int in ``[0, upper)``, or raise ``ValueError`` naming ``name``."""
     if isinstance(value, bool):
         raise ValueError(f"{name} must be an integer in [0, {upper}), got {value!r}")

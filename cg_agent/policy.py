@@ -234,6 +234,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
             ``width < 1`` or ``use_sde=True``.
     """
 
+    action_space: spaces.MultiDiscrete  # what __init__ accepts (_graph_sizes checks it; SB3 types it as any space)
+
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -318,6 +320,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
                 layer.apply(lambda m: self.init_weights(m, gain=0.01))
             self.value_net.apply(lambda m: self.init_weights(m, gain=1.0))
 
+        # torch types Optimizer.__init__ without ``lr`` (its subclasses take it); SB3 ignores the same line
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
             self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
         )
@@ -348,6 +351,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
             clusters (B, K, d), targets (B, T, d), time (B, 1) and the float observation dict (with the
             encoded agent tokens (B, N, d) added under ``"agent_tokens"``).
         """
+        # SB3 types obs as a tensor or a dict of tensors; the Dict observation space makes it a dict
         x = {key: obs[key].float() for key in OBS_KEYS}  # type: ignore[index]
         agent_cluster, cluster_target = x["agent_cluster"], x["cluster_target"]
         members = agent_cluster.transpose(1, 2)  # (B, K, N)
@@ -477,7 +481,9 @@ class CGAttentionPolicy(ActorCriticPolicy):
         log_prob = distribution.log_prob(actions)
         return actions.reshape((-1, *self.action_space.shape)), self._value(clusters, targets, time), log_prob
 
-    def evaluate_actions(self, obs: PyTorchObs, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    def evaluate_actions(
+        self, obs: PyTorchObs, actions: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
         """Value, log-likelihood and entropy of given actions.
 
         Args:
@@ -507,6 +513,17 @@ class CGAttentionPolicy(ActorCriticPolicy):
         return self.get_distribution(observation).get_actions(deterministic=deterministic)
 
 
+def _shape(space: spaces.Space) -> tuple[int, ...]:
+    """``space.shape``, which gymnasium types ``None`` for a space without a fixed shape.
+
+    Raises:
+        ValueError: a space without a fixed shape.
+    """
+    if space.shape is None:
+        raise ValueError(f"space {space} has no fixed shape")
+    return space.shape
+
+
 def _graph_sizes(
     observation_space: spaces.Space, action_space: spaces.Space
 ) -> tuple[int, int, int, int, int, int]:
@@ -520,15 +537,15 @@ def _graph_sizes(
     missing = [key for key in OBS_KEYS if key not in observation_space.spaces]
     if missing:
         raise ValueError(f"observation space lacks keys {missing}; expected {list(OBS_KEYS)}")
-    n, fa = observation_space["agents"].shape
-    t, ft = observation_space["targets"].shape
-    k = observation_space["agent_cluster"].shape[1]
-    fc = observation_space["clusters"].shape[1]
+    n, fa = _shape(observation_space["agents"])
+    t, ft = _shape(observation_space["targets"])
+    k = _shape(observation_space["agent_cluster"])[1]
+    fc = _shape(observation_space["clusters"])[1]
     if fc < 2:
         raise ValueError(f"observation 'clusters' needs >= 2 columns (size, FIFO flag), got {fc}")
     expected = {"agent_cluster": (n, k), "cluster_target": (k, t), "time": (1,), "clusters": (k, fc)}
     for key, shape in expected.items():
-        got = tuple(observation_space[key].shape)
+        got = tuple(_shape(observation_space[key]))
         if got != shape:
             raise ValueError(f"observation '{key}' has shape {got}, expected {shape}")
     nvec = [k, k, t, t]

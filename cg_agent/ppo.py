@@ -20,7 +20,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
@@ -92,7 +92,7 @@ class DualClipPPO(PPO):
 
     def __init__(
         self,
-        policy: str | type[BasePolicy],
+        policy: str | type[ActorCriticPolicy],
         env: Any,
         *args: Any,
         dual_clip: float | None = 3.0,
@@ -109,6 +109,7 @@ class DualClipPPO(PPO):
         """Update the policy on the current rollout buffer (SB3 PPO semantics, dual-clip policy loss)."""
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
+        # SB3 types clip_range(_vf) as float | Schedule; _setup_model made them Schedules (SB3's PPO.train ignores too)
         clip_range = self.clip_range(self._current_progress_remaining)  # type: ignore[operator]
         clip_range_vf = None
         if self.clip_range_vf is not None:

@@ -5,6 +5,9 @@
 | ``cg_agent/AII-CG-v0`` | :class:`cg_agent.cg_env.CGEnv` over AII (``CGConfig(env="aii")``) |
 | ``cg_agent/HCT-CG-v0`` | :class:`cg_agent.cg_env.CGEnv` over HCT (``CGConfig(env="hct")``) |
 
+The ids are the ``gym_id`` of each benchmark's ``CGEnvSpec`` (``cg_agent.env_specs``); a benchmark registered
+later gets its id from ``register_envs()``.
+
 Keyword arguments of ``gymnasium.make`` are the fields of :class:`cg_agent.cg_core.CGConfig` (besides
 ``env``) plus ``render_mode``; unknown ones raise ``ValueError``::
 
@@ -25,15 +28,19 @@ from typing import Any
 
 import gymnasium
 
-ENV_IDS: dict[str, str] = {"aii": "cg_agent/AII-CG-v0", "hct": "cg_agent/HCT-CG-v0"}
-"""Benchmark name -> Gymnasium id of its single-controller env."""
+
+def env_ids() -> dict[str, str]:
+    """Benchmark name -> Gymnasium id of its single-controller env, for every env CG-MARL supports."""
+    from cg_agent.env_specs import cg_env_names, cg_spec
+
+    return {env: cg_spec(env).gym_id for env in cg_env_names()}
 
 
 def make_cg_env(env: str, render_mode: str | None = None, **cg_fields: Any):
     """The entry point of the ids: a :class:`cg_agent.cg_env.CGEnv` over ``env`` built from ``cg_fields``.
 
     Args:
-        env: benchmark, ``"aii"`` or ``"hct"`` (fixed by the id).
+        env: benchmark name (fixed by the id).
         render_mode: ``None`` or ``"rgb_array"``.
         **cg_fields: fields of :class:`cg_agent.cg_core.CGConfig` (``n_clusters``, ``t_deg``, ``env_kwargs``, ...).
 
@@ -47,7 +54,7 @@ def make_cg_env(env: str, render_mode: str | None = None, **cg_fields: Any):
 
 
 def register_envs() -> None:
-    """Register every id of ``ENV_IDS`` with Gymnasium (ids already registered are left as they are)."""
-    for env, env_id in ENV_IDS.items():
+    """Register every id of ``env_ids()`` with Gymnasium (ids already registered are left as they are)."""
+    for env, env_id in env_ids().items():
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="cg_agent.registration:make_cg_env", kwargs={"env": env})

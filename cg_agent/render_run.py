@@ -56,7 +56,8 @@ def write_gif(frames: list[np.ndarray], path: str, fps: int = 10) -> None:
     """Write frames as a looping GIF."""
     import imageio.v2 as imageio
 
-    imageio.mimsave(path, frames, duration=1000 / fps, loop=0)
+    # imageio annotates the images as list[ArrayLike], which (list being invariant) no list[ndarray] matches
+    imageio.mimsave(path, frames, duration=1000 / fps, loop=0)  # type: ignore[arg-type]
 
 
 def write_dashboard(history: dict, path: str, title: str) -> None:

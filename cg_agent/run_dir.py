@@ -184,7 +184,7 @@ class CSVLog:
             with path.open(newline="") as f:
                 reader = csv.DictReader(f)
                 self.columns += [c for c in reader.fieldnames or [] if c not in self.columns]
-                self.rows = [r for r in reader if _update_of(r) is not None and _update_of(r) <= keep_through_update]
+                self.rows = [r for r in reader if (u := _update_of(r)) is not None and u <= keep_through_update]
         self._rewrite()
 
     def _rewrite(self) -> None:

@@ -25,7 +25,7 @@ import numpy as np
 
 def _first(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Index of the first True along the last axis and whether there is one. Shapes ``(B,)``."""
-    return mask.argmax(-1), mask.any(-1)
+    return mask.argmax(-1), np.any(mask, axis=-1)
 
 
 class RandomAdjustments:

@@ -39,11 +39,11 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from cg_agent.methods import DEFAULT_METHOD, get_method
 from cg_agent.run_dir import RunDirError, load_state, read_config, write_json_atomic
 from cg_agent.run_lock import LOCK_NAME, RunLock
 from cg_agent.stats import iqm_ci
 from cg_agent.sweep_grid import SweepError, SweepSpec, Trial, expand
-from cg_agent.train_config import TrainConfig
 
 POLL_SECONDS = 2.0
 """How often the driver refreshes the progress display while trials run."""
@@ -78,7 +78,7 @@ def trial_plan(run: Path, config: dict[str, Any]) -> str:
 
     Args:
         run: the trial's run directory.
-        config: the trial's resolved ``TrainConfig`` as a dict (with the sweep's budget).
+        config: the trial's resolved config as a dict (with the sweep's budget).
 
     Raises:
         SweepError: the directory holds something else than a run of this config, or a corrupted checkpoint.
@@ -86,7 +86,7 @@ def trial_plan(run: Path, config: dict[str, Any]) -> str:
     if not run.exists() or all(p.name == LOCK_NAME for p in run.iterdir()):
         return "fresh"
     try:
-        saved = _flat(TrainConfig.from_dict(read_config(run)).to_dict())
+        saved = _flat(_method_of(config).config_from_dict(read_config(run)).to_dict())
     except ValueError as exc:
         raise SweepError(f"{run} holds no run this sweep can continue ({exc}); remove it or use another "
                          "--sweep-dir") from None
@@ -149,12 +149,17 @@ def _clear(run: Path) -> None:
                 path.unlink()
 
 
+def _method_of(config: dict[str, Any]):
+    """The method a trial's config belongs to (its ``method`` field; CG-MARL's configs have none)."""
+    return get_method(config.get("method", DEFAULT_METHOD))
+
+
 def run_trial(run: str, config: dict[str, Any]) -> dict[str, Any]:
-    """Run, resume or skip one trial in its run directory, with the code of ``cg-agent train``.
+    """Run, resume or skip one trial in its run directory, with the code of ``cg-agent train --method``.
 
     Args:
         run: the trial's run directory (absolute when it runs on a cluster).
-        config: the trial's resolved ``TrainConfig`` as a dict.
+        config: the trial's resolved config as a dict.
 
     Returns:
         ``{"ran": plan, "summary": ...}``, or ``{"error": "Type: message", "traceback": ...}`` when the trial
@@ -162,18 +167,17 @@ def run_trial(run: str, config: dict[str, Any]) -> dict[str, Any]:
     """
     path = Path(run)
     try:
-        from cg_agent.train import train
-
+        method = _method_of(config)
         plan = trial_plan(path, config)
         if plan == "done":
             return {"ran": "skipped", "summary": _read_json(path / "summary.json")}
         if plan == "restart":  # killed before its first checkpoint: at most one update is lost
             _clear(path)
         if plan == "resume":
-            summary = train(None, path, resume=True, episodes=config["episodes"], minutes=config["minutes"],
-                            progress=False, env=config["env"])
+            summary = method.train(None, path, resume=True, episodes=config["episodes"], minutes=config["minutes"],
+                                   progress=False, env=config["env"])
         else:
-            summary = train(TrainConfig.from_dict(config), path, progress=False)
+            summary = method.train(method.config_from_dict(config), path, progress=False)
         return {"ran": {"fresh": "fresh", "restart": "restarted", "resume": "resumed"}[plan], "summary": summary}
     except Exception as exc:  # reported in the sweep's summary; the other trials go on
         return {"error": f"{type(exc).__name__}: {exc}", "traceback": traceback.format_exc()}

@@ -1,15 +1,16 @@
-"""What a sweep runs: its specification (command line or TOML file) expanded into trials, one resolved
-``TrainConfig`` each, named from its settings and seed.
+"""What a sweep runs: its specification (command line or TOML file) expanded into trials, one resolved config
+each (of the sweep's method, CG-MARL's ``TrainConfig`` by default), named from its settings and seed.
 
 A grid is a product of settings, ``{"cg.n_clusters": [3, 4, 6], "cg.t_deg": [25]}``; a sweep runs the union
 of one or more grids (a cell in two grids runs once), times its seeds. A trial's config is resolved as
-``cg-agent train`` resolves one: the embedded config of the env (or ``config``), then the sweep's fixed
+``cg-agent train --method METHOD`` resolves one: the embedded config of the env (or ``config``), then the sweep's fixed
 ``--set`` overrides, then the trial's grid settings, then its seed and the sweep's budget. Before the user's
 overrides, a sweep sets ``checkpoint_every = 1`` (a trial killed at any moment loses at most one update) and
 ``torch_threads = 1`` (one torch thread per concurrent trial).
 
 The sweep file (``cg-agent sweep --file FILE``), every key optional except ``grid``::
 
+    method = "cg_marl"                 # any registered method (cg-agent methods)
     env = "hct"
     seeds = "0-2"                      # or [0, 1, 2]
     minutes = 45                       # or episodes = 50000 (or both: whichever is spent first)
@@ -38,12 +39,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cg_agent.train_config import TrainConfig, config_file, resolve_config_data
+from cg_agent.methods import DEFAULT_METHOD, get_method
 
 SWEEP_DEFAULTS = ["checkpoint_every=1", "torch_threads=1"]
 """Overrides every trial starts from (before the sweep's own ``set``)."""
 
-FILE_KEYS = {"env", "seeds", "episodes", "minutes", "config", "set", "grid"}
+FILE_KEYS = {"method", "env", "seeds", "episodes", "minutes", "config", "set", "grid"}
 """The keys a sweep file may hold."""
 
 
@@ -69,11 +70,13 @@ class SweepSpec:
     """Base TOML config, or the name of an embedded preset (None: the embedded config of ``env``)."""
     overrides: list[str] = field(default_factory=list)
     """``key=value`` overrides of every trial (``--set``)."""
+    method: str = DEFAULT_METHOD
+    """The registered method every trial trains (``cg_agent.methods``)."""
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (JSON-ready), as written to ``sweep.json``."""
-        return {"env": self.env, "grids": self.grids, "seeds": self.seeds, "episodes": self.episodes,
-                "minutes": self.minutes, "config": self.config, "set": self.overrides}
+        return {"method": self.method, "env": self.env, "grids": self.grids, "seeds": self.seeds,
+                "episodes": self.episodes, "minutes": self.minutes, "config": self.config, "set": self.overrides}
 
 
 @dataclass
@@ -87,7 +90,7 @@ class Trial:
     seed: int
     """Run seed."""
     config: dict[str, Any] | None
-    """The resolved ``TrainConfig`` as a dict; None when it is invalid (see ``error``)."""
+    """The resolved config (the method's config class) as a dict; None when it is invalid (see ``error``)."""
     error: str | None = None
     """Why the config could not be resolved (the trial fails without running)."""
 
@@ -151,7 +154,7 @@ def parse_grid_arg(text: str) -> tuple[str, list[Any]]:
 
 def spec_from_args(env: str | None, grid_args: list[str], seeds: str | None, episodes: int | None,
                    minutes: float | None, config: str | None, overrides: list[str],
-                   file: str | None = None) -> SweepSpec:
+                   file: str | None = None, method: str | None = None) -> SweepSpec:
     """A ``SweepSpec`` from the command line, optionally over a sweep file (command-line values win; ``--set``
     adds to the file's ``set``; the grid comes from one place only).
 
@@ -193,7 +196,7 @@ def spec_from_args(env: str | None, grid_args: list[str], seeds: str | None, epi
     if config is None and file_config is not None:
         config = str(base / file_config) if (base / file_config).exists() else file_config  # or a preset
     if env is None and config is None:
-        raise SweepError("give --env (aii or hct) or --config, on the command line or in the sweep file")
+        raise SweepError("give --env or --config, on the command line or in the sweep file")
     file_set = data.get("set", [])
     if not isinstance(file_set, list) or not all(isinstance(s, str) for s in file_set):
         raise SweepError('set in a sweep file is a list of "key=value" strings')
@@ -205,6 +208,7 @@ def spec_from_args(env: str | None, grid_args: list[str], seeds: str | None, epi
         minutes=minutes if minutes is not None else data.get("minutes"),
         config=config,
         overrides=[*file_set, *overrides],
+        method=method if method is not None else data.get("method", DEFAULT_METHOD),
     )
     check_spec(spec)
     return spec
@@ -254,20 +258,18 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
 
 
 def resolve_trial_config(spec: SweepSpec, settings: dict[str, Any], seed: int) -> dict[str, Any]:
-    """The resolved ``TrainConfig`` (as a dict) of one trial.
+    """The resolved config (as a dict) of one trial, validated by the sweep's method.
 
     Raises:
         ValueError: an unknown key or a bad value (the message names it).
         FileNotFoundError: the base config file does not exist.
     """
-    file = config_file(spec.env, spec.config)
-    data = resolve_config_data(file, [*SWEEP_DEFAULTS, *spec.overrides], env=spec.env)
-    if "env" not in data:
-        raise ValueError(f"config file {file} names no env: give --env (aii or hct)")
+    method = get_method(spec.method)
+    data = method.config_data(spec.env, spec.config, [*SWEEP_DEFAULTS, *spec.overrides])
     for key, value in settings.items():
         _set_dotted(data, key, value)
     data.update(seed=seed, episodes=spec.episodes, minutes=spec.minutes)
-    return TrainConfig.from_dict(data).to_dict()
+    return method.config_from_dict(data).to_dict()
 
 
 def expand(spec: SweepSpec) -> list[Trial]:

@@ -52,7 +52,7 @@ class AIITargets:
 
     def agent_features(self, sim) -> np.ndarray:
         """``(B, H, 6)`` float32: position, velocity."""
-        return np.concatenate([sim.hunter_pos, sim.hunter_vel], axis=-1).astype(np.float32)
+        return np.concatenate([sim.agent_pos, sim.agent_vel], axis=-1).astype(np.float32)
 
     def target_features(self, sim) -> np.ndarray:
         """``(B, T, 10)`` float32 (see the module docstring)."""
@@ -64,7 +64,7 @@ class AIITargets:
         out[:, :I, 6] = 1.0
         out[:, I : I + L, 7] = 1.0
         out[:, I + L :, 8] = 1.0
-        out[:, :I, 9] = sim._hold_counts() / 3.0
+        out[:, :I, 9] = sim.hold_counts() / 3.0
         out[:, I : I + L, 9] = sim.landmark_alive
         return out
 
@@ -93,34 +93,20 @@ class HCTTargets:
 
     def agent_features(self, sim) -> np.ndarray:
         """``(B, N, 2d + 2 + C)`` float32: position, velocity, alive, attached, attached-cargo one-hot."""
-        cargo = sim.attached_to[..., None] == np.arange(sim.config.n_cargos)  # -1 (free) matches nothing
         return np.concatenate(
-            [sim.worker_pos, sim.worker_vel, sim.alive[..., None], (sim.attached_to >= 0)[..., None], cargo], axis=-1
+            [sim.agent_pos, sim.agent_vel, sim.alive[..., None], sim.attached[..., None], sim.attached_onehot], axis=-1
         ).astype(np.float32)
 
     def target_features(self, sim) -> np.ndarray:
         """``(B, T, 3d + 8)`` float32 (see the module docstring)."""
-        C, N, d = sim.config.n_cargos, sim.config.n_workers, self.d
+        C, d = sim.config.n_cargos, self.d
         pos, vel = self.kinematics(sim)
         out = np.zeros((sim.n_envs, self.n_targets, self.target_dim), dtype=np.float32)
         out[..., 0:d], out[..., d : 2 * d] = pos, vel
         out[:, :C, 2 * d] = 1.0
         out[:, C : 2 * C, 2 * d + 1] = 1.0
         out[:, 2 * C :, 2 * d + 2] = 1.0
-        cargo = np.stack(
-            [sim.cargo_weight / N, (sim.cargo_weight - sim.cargo_count) / N, sim.moving, sim.cargo_delivered], axis=-1
-        )
-        to_dest = sim.dest_pos - sim.cargo_pos  # (B, C, d)
-        pair = np.concatenate([cargo, to_dest, np.linalg.norm(to_dest, axis=-1, keepdims=True)], axis=-1)
+        pair = np.concatenate([sim.cargo_features, sim.cargo_to_dest, sim.cargo_dest_dist[..., None]], axis=-1)
         out[:, :C, 2 * d + 3 :] = pair
         out[:, C : 2 * C, 2 * d + 3 :] = pair
         return out
-
-
-def make_targets(env: str, sim, gathering_points: bool | None = None):
-    """The target table of ``env``; ``gathering_points=None`` takes the env's reference default."""
-    if env == "aii":
-        return AIITargets(sim, True if gathering_points is None else gathering_points)
-    if env == "hct":
-        return HCTTargets(sim, False if gathering_points is None else gathering_points)
-    raise ValueError(f"unknown env {env!r}; known: ['aii', 'hct']")

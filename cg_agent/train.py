@@ -57,6 +57,10 @@ def train(
     minutes: float | None = None,
     progress: bool = True,
     env: str | None = None,
+    *,
+    method: str = "cg_marl",
+    config_cls: type[TrainConfig] = TrainConfig,
+    model_factory=None,
 ) -> dict:
     """Train (or resume) a run.
 
@@ -71,6 +75,12 @@ def train(
         minutes: when resuming, a new wall-clock budget (total); None keeps the saved one.
         progress: show a progress bar.
         env: when resuming, the env the caller expects (a mismatch is an error).
+        method: the method's name (``summary.json``; a resumed run must be of this method). Another method
+            on the Cooperation Graph env passes its own name, config class and model factory
+            (``cg_agent.method_cg.cg_method``).
+        config_cls: the config class (``TrainConfig`` or a subclass; a subclass names its method in a
+            ``method`` field, so that ``config.json`` says whose run it is).
+        model_factory: ``f(cfg, env) -> SB3 algorithm`` (default ``make_model``: CG-MARL's policy).
 
     Returns:
         The run's summary (also written to ``summary.json``).
@@ -89,12 +99,12 @@ def train(
     from cg_agent.evaluation import evaluate_controller, model_controller
 
     with StopSignals(run) as stop:
-        cfg = prepare_run(run, cfg, resume, TrainConfig.from_dict, episodes, minutes, env,
-                          method="cg_marl" if resume else None)
+        cfg = prepare_run(run, cfg, resume, config_cls.from_dict, episodes, minutes, env,
+                          method=method if resume else None)
         torch.set_num_threads(cfg.torch_threads)
         cg = cfg.cg_config()
         venv = CGVecEnv(cg, n_envs=cfg.n_envs)
-        model = make_model(cfg, VecMonitor(venv))
+        model = (model_factory or make_model)(cfg, VecMonitor(venv))
         stop.check_before_start()
 
         def restore(model_path: Path, state: dict) -> None:
@@ -111,7 +121,7 @@ def train(
                 return summary.metrics()
 
             job = Job(
-                method="cg_marl",
+                method=method,
                 model=model,
                 samples_per_update=cfg.n_envs * cfg.ppo.n_steps,
                 env_steps=lambda: venv.core.env_steps,
@@ -131,14 +141,16 @@ def _graph_init(state: dict, where: Path) -> tuple[np.ndarray, np.ndarray]:
         raise RunDirError(f"checkpoint {where} has no usable graph init: {exc}") from None
 
 
-def load_run_model(run: Path, checkpoint: str = "best"):
+def load_run_model(run: Path, checkpoint: str = "best", *, method: str = "cg_marl",
+                   config_cls: type[TrainConfig] = TrainConfig, model_factory=None):
     """Load a run's config, model and graph init (``checkpoint`` is "best" or "latest").
 
-    The model is built from ``config.json`` by ``make_model`` (on a two-slot env: the network does not
-    depend on the slot count) and the checkpoint's weights are loaded weights-only; nothing is unpickled.
+    The model is built from ``config.json`` by ``model_factory`` (default ``make_model``; on a two-slot env:
+    the network does not depend on the slot count) and the checkpoint's weights are loaded weights-only;
+    nothing is unpickled. ``method`` and ``config_cls`` as in ``train``.
 
     Raises:
-        RunDirError: not a CG-MARL run, an invalid config, or a missing, corrupted or unsafe checkpoint.
+        RunDirError: a run of another method, an invalid config, or a missing, corrupted or unsafe checkpoint.
     """
     import warnings
 
@@ -147,16 +159,16 @@ def load_run_model(run: Path, checkpoint: str = "best"):
     from cg_agent.cg_vec_env import CGVecEnv
 
     data = read_config(run)
-    if "method" in data:
-        raise RunDirError(f"{run} is a {data['method']} baseline run, not a CG-MARL run")
+    if data.get("method", "cg_marl") != method:
+        raise RunDirError(f"{run} is a {data['method']} run, not a {method} run")
     try:
-        cfg = TrainConfig.from_dict(data)
+        cfg = config_cls.from_dict(data)
     except ValueError as exc:
         raise RunDirError(f"{run / 'config.json'} is not a valid config: {exc}") from None
     with warnings.catch_warnings():
         # SB3 warns that the rollout buffer of this small env does not fill a minibatch: it is never trained
         warnings.filterwarnings("ignore", message=".*mini-batch size.*")
-        model = make_model(cfg, VecMonitor(CGVecEnv(cfg.cg_config(), n_envs=2)))
+        model = (model_factory or make_model)(cfg, VecMonitor(CGVecEnv(cfg.cg_config(), n_envs=2)))
     state = load_checkpoint(run, checkpoint, cfg, model)
     graph_init = _graph_init(state, run / "checkpoints" / checkpoint)
     return cfg, model, graph_init

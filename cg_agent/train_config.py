@@ -9,47 +9,18 @@ Unknown keys fail with the list of allowed ones.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any, ClassVar
 
-from cg_agent.cg_core import CGConfig
+from cg_agent.cg_core import CGConfig, ResolvedCGConfig
+from cg_envs import env_names
+from cg_envs.core.checks import check_int, check_real
 
 SEED_MAX = 2**32 - 1
 """Largest run seed: SB3 seeds numpy's legacy global generator with it, which takes 32-bit seeds only."""
-
-
-def check_int(name: str, value: Any, low: int) -> None:
-    """Raise ``ValueError`` unless ``value`` is an integer (not a bool) >= ``low``."""
-    if isinstance(value, bool) or not isinstance(value, int) or value < low:
-        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-
-
-def check_real(name: str, value: Any, low: float, high: float | None = None, *, low_open: bool = False,
-               optional: bool = False) -> None:
-    """Raise ``ValueError`` unless ``value`` is a finite real number in the range (``None`` allowed if ``optional``).
-
-    Args:
-        name: the field's dotted name, for the message.
-        value: the value to check.
-        low: lower bound (inclusive, or exclusive with ``low_open``).
-        high: inclusive upper bound, or None for none.
-        low_open: exclude ``low`` itself.
-        optional: ``None`` is a valid value (a disabled option).
-    """
-    if optional and value is None:
-        return
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    ok = ok and (value > low if low_open else value >= low) and (high is None or value <= high)
-    if not ok:
-        bound = f"> {low}" if low_open else f">= {low}"
-        if high is not None:
-            bound = f"in {'(' if low_open else '['}{low}, {high}]"
-        extra = ' or "none"' if optional else ""
-        raise ValueError(f"{name} must be a finite number {bound}{extra}, got {value!r}")
 
 
 @dataclass
@@ -138,7 +109,7 @@ class RunConfig:
     """Nested sections (TOML tables) and their dataclasses."""
 
     env: str = "aii"
-    """Benchmark: "aii" or "hct"."""
+    """Benchmark: a registered env (``cg_envs.REGISTRY``; built in: "aii", "hct")."""
     seed: int = 0
     """Seed of the training envs (slot b gets seed + b), the policy initialisation and sampling."""
     n_envs: int = 128
@@ -159,8 +130,8 @@ class RunConfig:
     """PPO hyper-parameters."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.env, str) or self.env not in ("aii", "hct"):
-            raise ValueError(f"env must be 'aii' or 'hct', got {self.env!r}")
+        if not isinstance(self.env, str) or self.env not in env_names():
+            raise ValueError(f"env must be one of {env_names()}, got {self.env!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= SEED_MAX:
             raise ValueError(f"seed must be an integer in [0, 2**32 - 1], got {self.seed!r}")
         for name in ("n_envs", "eval_every", "eval_episodes", "checkpoint_every", "torch_threads"):
@@ -223,19 +194,9 @@ class TrainConfig(RunConfig):
         except ValueError as exc:
             raise ValueError(f"cg.env_kwargs: {exc}") from None
 
-    def cg_config(self) -> CGConfig:
+    def cg_config(self) -> ResolvedCGConfig:
         """The resolved CG configuration of this run."""
         return CGConfig.from_dict({"env": self.env, **self.cg}).resolved()
-
-
-SMALL_AII_OVERRIDES = [
-    'cg.env_kwargs={n_hunters=6, n_invaders=2, n_landmarks=3, reward_mode="intercept_bonus"}',
-    "cg.n_clusters=2",
-    "n_envs=64",
-    "ppo.batch_size=1344",
-]
-"""``--set`` overrides of the small AII config (6 hunters, 2 invaders, 3 landmarks, one cluster per invader)
-used by ``benchmarks/learning_speed.py --case small`` and the slow learning test."""
 
 
 def reject_unknown(cls: type, d: dict, prefix: str) -> None:
@@ -246,11 +207,25 @@ def reject_unknown(cls: type, d: dict, prefix: str) -> None:
         raise ValueError(f"unknown config key(s) {[prefix + k for k in unknown]}; allowed: {sorted(allowed)}")
 
 
+def embedded_config_path(package: str, name: str) -> Path:
+    """The embedded config file ``<package>/configs/<name>.toml``.
+
+    Raises:
+        ValueError: the package embeds no such config (the message lists the ones it has).
+    """
+    folder = resources.files(package) / "configs"
+    path = Path(str(folder / f"{name}.toml"))
+    if not path.is_file():
+        have = sorted(Path(str(f)).stem for f in folder.iterdir() if str(f).endswith(".toml"))
+        raise ValueError(f"{package} has no embedded config {name!r}; it has {have} (give --config FILE)")
+    return path
+
+
 def default_config_path(env: str) -> Path:
-    """The embedded config file of ``env``."""
-    if env not in ("aii", "hct"):
-        raise ValueError(f"unknown env {env!r}; known: ['aii', 'hct']")
-    return Path(str(resources.files("cg_agent") / "configs" / f"{env}.toml"))
+    """The embedded CG-MARL config file of ``env`` (named by its ``CGEnvSpec``)."""
+    from cg_agent.env_specs import cg_spec
+
+    return cg_spec(env).config_path()
 
 
 def preset_names() -> list[str]:
@@ -268,10 +243,11 @@ def config_file(env: str | None, path: str | None) -> Path:
     """
     if path is None:
         if env is None:
-            raise ValueError(f"give --env (aii or hct) or --config (a TOML file or one of {preset_names()})")
+            raise ValueError(f"give --env ({' or '.join(env_names())}) or --config (a TOML file or one of "
+                             f"{preset_names()})")
         return default_config_path(env)
     if not Path(path).exists() and path in preset_names():
-        return Path(str(resources.files("cg_agent") / "configs" / f"{path}.toml"))
+        return embedded_config_path("cg_agent", path)
     return Path(path)
 
 
@@ -303,11 +279,22 @@ def load_config(
         ValueError: unknown keys, bad values, or an unreadable file.
         FileNotFoundError: the config file does not exist.
     """
+    return TrainConfig.from_dict(config_data(env, path, overrides, **top))
+
+
+def config_data(env: str | None, path: str | None = None, overrides: list[str] | None = None,
+                **top: Any) -> dict[str, Any]:
+    """The resolved, not yet validated config dict that ``load_config`` validates (a sweep edits it first).
+
+    Raises:
+        ValueError: an unreadable file, a malformed override, or a file that names no env and no ``env``.
+        FileNotFoundError: the config file does not exist.
+    """
     file = config_file(env, path)
     data = resolve_config_data(file, overrides, env=env, **top)
     if "env" not in data:
-        raise ValueError(f"config file {file} names no env: give --env (aii or hct)")
-    return TrainConfig.from_dict(data)
+        raise ValueError(f"config file {file} names no env: give --env ({' or '.join(env_names())})")
+    return data
 
 
 def resolve_config_data(file: Path, overrides: list[str] | None, **top: Any) -> dict[str, Any]:

@@ -91,6 +91,7 @@ class AIIParallelEnv(BatchedParallelEnv):
     agent_prefix = "hunter"
     _config_cls = AIIConfig
     _sim_cls = AIISim
+    sim: AIISim  # the core _sim_cls builds
 
     def _make_frame(self) -> np.ndarray:
         from cg_envs.render.aii_render import render_aii

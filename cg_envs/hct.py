@@ -86,6 +86,7 @@ class HCTParallelEnv(BatchedParallelEnv):
     agent_prefix = "worker"
     _config_cls = HCTConfig
     _sim_cls = HCTSim
+    sim: HCTSim  # the core _sim_cls builds
 
     def _make_frame(self) -> np.ndarray:
         from cg_envs.render.hct_render import render_hct

@@ -21,7 +21,7 @@ Choices a user may meet:
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar, NoReturn
 
 import gymnasium
 import numpy as np
@@ -29,7 +29,11 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
-from cg_envs.core.batched import ACTION_KINDS, BatchedSim, action_fault
+from cg_envs.core.batched import ACTION_KINDS, BatchedSim, BatchedSimClass, action_fault
+
+if TYPE_CHECKING:
+    from cg_envs import EnvConfigClass
+    from cg_envs.render.human import Window
 
 
 class BatchedParallelEnv(ParallelEnv, EzPickle):
@@ -40,8 +44,8 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
 
     metadata: ClassVar[dict[str, Any]]
     agent_prefix: ClassVar[str]
-    _config_cls: ClassVar[type]
-    _sim_cls: ClassVar[type[BatchedSim]]
+    _config_cls: ClassVar[EnvConfigClass]
+    _sim_cls: ClassVar[BatchedSimClass]
 
     def __init__(self, *, render_mode: str | None = None, **kwargs: Any) -> None:
         EzPickle.__init__(self, render_mode=render_mode, **kwargs)
@@ -61,7 +65,7 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (self.sim.state_dim,), np.float32)
         self.np_random = self.sim.rngs[0]
-        self._window = None
+        self._window: Window | None = None
 
     def observation_space(self, agent: str) -> gymnasium.spaces.Box:
         """Observation space of ``agent`` (the same cached Box for all)."""
@@ -120,7 +124,7 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
             # an agent that has left (in possible_agents, not in agents) may still be sent an action, which is
             # ignored unread: TorchRL's PettingZooWrapper, for one, sends an action for every possible agent
             live = set(agents)
-            missing = sorted(live - actions.keys(), key=self.agent_name_mapping.get)
+            missing = sorted(live - actions.keys(), key=lambda a: self.agent_name_mapping[a])
             unknown = sorted(str(k) for k in actions.keys() - live if k not in self.agent_name_mapping)
             if missing or unknown:
                 raise ValueError(
@@ -128,15 +132,15 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
                     f"missing: {missing}, unknown: {unknown}"
                 )
         d = self.sim.act_dim
+        stacked: np.ndarray | None = None
         try:
             values = [np.asarray(actions[a]) for a in agents]
             # the dtype rule per action, as the core applies it: stacking would turn a bool row into floats
-            ok = all(v.dtype.kind in ACTION_KINDS for v in values)
-            stacked = np.asarray(values) if ok else None
-            ok = ok and stacked.shape == (len(agents), d)
+            if all(v.dtype.kind in ACTION_KINDS for v in values):
+                stacked = np.asarray(values)
         except (ValueError, TypeError):
-            ok = False
-        if not ok or not np.isfinite(stacked).all():
+            stacked = None
+        if stacked is None or stacked.shape != (len(agents), d) or not np.isfinite(stacked).all():
             self._raise_bad_action(actions, agents)
         array = np.zeros((1, self.sim.n_agents, d))
         if len(agents) == self.sim.n_agents:
@@ -145,7 +149,7 @@ class BatchedParallelEnv(ParallelEnv, EzPickle):
             array[0, [self.agent_name_mapping[a] for a in agents]] = stacked
         return array
 
-    def _raise_bad_action(self, actions: dict[str, Any], agents: list[str]) -> None:
+    def _raise_bad_action(self, actions: dict[str, Any], agents: list[str]) -> NoReturn:
         """Find the first bad action and raise a ``ValueError`` that names its agent and the fault."""
         for a in agents:
             self.check_action(a, actions[a])

@@ -7,10 +7,15 @@ mixin also subclass SB3's ``VecEnv``, which provides ``_get_indices``.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # for the type checker only: what the mixin extends (its users also subclass VecEnv)
+    from stable_baselines3.common.vec_env import VecEnv as _VecEnvBase
+else:
+    _VecEnvBase = object
 
 
-class SharedCoreVecEnvMixin:
+class SharedCoreVecEnvMixin(_VecEnvBase):
     """``seed``, ``close``, ``get_attr``, ``set_attr``, ``env_method``, ``env_is_wrapped`` for one shared core."""
 
     def seed(self, seed: int | None = None):

@@ -195,3 +195,83 @@ def test_bad_config_raises(kwargs):
 def test_unknown_config_key_raises():
     with pytest.raises(ValueError, match="n_huntres"):
         AIIConfig.from_kwargs(n_huntres=3)
+
+
+# --------------------------------------------------------------------------------------------- accessors
+def _episodes(steps: int = 200):
+    """Yield ``(sim, counts_before, result)`` along batched episodes that end in every way.
+
+    Six slots, ``max_cycles=60``: slots 0-2 scripted, 3-5 random actions (they lose landmarks or run out
+    the clock); every 25 steps slot 0's invaders are put at radius 4.6, so the step clears the threat.
+    """
+    from cg_envs.policies import ScriptedAII
+
+    sim = AIISim(AIIConfig(max_cycles=60), n_envs=6)
+    sim.reset(seed=0)
+    policy, rng = ScriptedAII(), np.random.default_rng(0)
+    for t in range(steps):
+        actions = policy.act(sim)
+        actions[3:] = rng.uniform(-1, 1, actions[3:].shape)
+        if t % 25 == 0:
+            way = rng.normal(size=(sim.config.n_invaders, 3))
+            sim.invader_pos[0] = 4.6 * way / np.linalg.norm(way, axis=1, keepdims=True)
+        counts_before = sim.hold_counts()
+        result = sim.step(actions)
+        yield sim, counts_before, result
+        if sim.done.any():
+            sim.reset_slots(sim.done)
+
+
+def test_accessors_match_a_brute_force_reading_of_the_rules():
+    import math
+
+    ends = {"cleared": 0, "time": 0, "lost": 0, "held": 0}
+    for step, (sim, counts_before, result) in enumerate(_episodes()):
+        cfg = sim.config
+        # the step scales each invader's force by the counts at its start: hold_count records exactly those
+        np.testing.assert_array_equal(sim.hold_count, counts_before)
+        holds, counts = sim.holds(), sim.hold_counts()
+        assert holds.shape == (6, cfg.n_hunters, cfg.n_invaders) and holds.dtype == bool
+        assert counts.shape == (6, cfg.n_invaders) and counts.dtype == np.int64
+        hunters, invaders = sim.hunter_pos.tolist(), sim.invader_pos.tolist()  # plain floats: fast loops
+        if step % 5 == 0:
+            near = [[[math.dist(h, i) <= cfg.hold_radius for i in inv] for h in hun]
+                    for hun, inv in zip(hunters, invaders, strict=True)]
+            assert holds.tolist() == near, step
+            assert counts.tolist() == [[sum(col) for col in zip(*slot, strict=True)] for slot in near]
+        won, threat_cleared, landmark_lost = sim.won.tolist(), sim.threat_cleared.tolist(), sim.landmark_lost.tolist()
+        for b in range(sim.n_envs):
+            cleared = all(math.hypot(*p) > cfg.clear_distance for p in invaders[b])
+            lost = not all(sim.landmark_alive[b].tolist())
+            assert threat_cleared[b] == cleared and landmark_lost[b] == lost, (step, b)
+            assert won[b] == (not lost and (cleared or sim.t[b] >= cfg.max_cycles)), (step, b)
+            # and they agree with what the step reported for this slot
+            if result.terminated[b]:
+                assert won[b] == result.success[b] and landmark_lost[b] == (not result.success[b])
+                ends["lost" if lost else "cleared" if cleared else "time"] += 1
+            else:
+                assert not won[b] and not landmark_lost[b]
+        ends["held"] += int((counts >= 3).sum())
+    assert min(ends.values()) > 0, ends  # every way of ending (and triple holds) was seen
+
+
+def test_agent_pos_and_vel_are_the_hunters():
+    sim = quiet_sim(n_envs=2)
+    assert sim.agent_pos.shape == sim.agent_vel.shape == (2, 15, 3)
+    assert sim.agent_pos is sim.hunter_pos and sim.agent_vel is sim.hunter_vel
+    sim.agent_pos[1, 4] = [0.5, -0.5, 0.25]  # views: writing through them moves the hunter
+    np.testing.assert_array_equal(sim.pos[1, 4], [0.5, -0.5, 0.25])
+    sub = sim.subset(np.array([1]))
+    assert sub.agent_pos.shape == (1, 15, 3) and np.shares_memory(sub.agent_pos, sub.pos)
+    np.testing.assert_array_equal(sub.agent_pos[0, 4], [0.5, -0.5, 0.25])
+
+
+def test_hold_radius_is_inclusive_in_holds():
+    sim = quiet_sim()
+    sim.hunter_pos[0] = [0.0, -30.0, 0.0]
+    sim.invader_pos[0, 0] = [1.0, 2.0, 0.0]
+    sim.hunter_pos[0, 0] = [1.0, 2.0, 0.0]
+    sim.hunter_pos[0, 1] = [1.0, 2.0, 0.3]  # exactly hold_radius away (0.3 is exact as a difference here)
+    sim.hunter_pos[0, 2] = [1.0, 2.0, 0.30001]
+    assert sim.holds()[0, :3, 0].tolist() == [True, True, False]
+    assert sim.hold_counts()[0, 0] == 2

@@ -263,5 +263,12 @@ def test_cli_evaluate_and_render_a_baseline_run(tmp_path):
     assert proc.returncode == 2 and "no Cooperation Graph" in proc.stderr
     floor = tmp_path / "floor"
     cli("baseline", "random", "--env", "aii", "--run-dir", str(floor), "--set", "eval_episodes=2")
-    proc = cli("evaluate", str(floor), check=False)
-    assert proc.returncode == 2 and "has no model" in proc.stderr
+    # a floor has no model: evaluating its run evaluates the floor itself again, on the evaluation seeds
+    out = json.loads(cli("evaluate", str(floor), "--episodes", "3").stdout)
+    assert out["episodes"] == 3 and out["success_rate"] == 0.0 and out["env"] == "aii"
+    proc = cli("render", str(tmp_path / "floor"), "--gif", str(tmp_path / "f.gif"))
+    assert (tmp_path / "f.gif").stat().st_size > 0
+    cg_floor = tmp_path / "cg_floor"
+    cli("baseline", "scripted_cg", "--env", "aii", "--run-dir", str(cg_floor), "--set", "eval_episodes=2")
+    proc = cli("render", str(cg_floor), "--gif", str(tmp_path / "g.gif"), check=False)
+    assert proc.returncode == 2 and "cg-agent view --env aii --controller scripted" in proc.stderr

@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import warnings
 
 import numpy as np
 import pytest
 
-from baselines.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
-from cg_agent.cg_core import CGConfig, CGCore
+from cg_agent.cg_core import CGConfig, CGCore, ResolvedCGConfig
 from cg_agent.cg_env import CGEnv
 from cg_agent.cg_vec_env import CGVecEnv
 from cg_agent.graph import CooperationGraph
+from cg_agent.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
 from cg_envs import get_entry
 
 AII_SMALL = dict(n_hunters=6, n_invaders=2, n_landmarks=3)
@@ -497,6 +499,21 @@ def test_none_fields_resolve_to_the_reference_schedule():
     assert (aii.t_deg, aii.head_start_steps, aii.head_start_moves) == (5, 1, 15)
     assert (hct.t_deg, hct.head_start_steps, hct.head_start_moves) == (25, 4, 3)
     assert CGConfig(env="hct", t_deg=10).resolved().t_deg == 10
+
+
+def test_resolved_config_has_the_fields_of_cg_config_and_round_trips():
+    """``resolved()`` gives a ``ResolvedCGConfig``: CGConfig's fields in its order, none of the schedule None,
+    through a JSON dict and back to an equal config; CGCore takes either kind."""
+    assert [f.name for f in dataclasses.fields(ResolvedCGConfig)] == [f.name for f in dataclasses.fields(CGConfig)]
+    resolved = CGConfig(env="hct", t_deg=10, env_kwargs=dict(n_workers=10, n_cargos=2)).resolved()
+    assert isinstance(resolved, ResolvedCGConfig) and resolved.resolved() is resolved
+    assert (resolved.n_clusters, resolved.t_deg, resolved.head_start_steps, resolved.head_start_moves) == (6, 10, 4, 3)
+    assert CGConfig.from_dict(json.loads(json.dumps(dataclasses.asdict(resolved)))).resolved() == resolved
+    assert CGCore(resolved, 1).config == resolved == CGCore(CGConfig.from_dict(dataclasses.asdict(resolved)), 1).config
+    with pytest.raises(ValueError, match="t_deg"):
+        ResolvedCGConfig(**{**dataclasses.asdict(resolved), "t_deg": None})
+    with pytest.raises(ValueError, match="n_clusters"):
+        ResolvedCGConfig(**{**dataclasses.asdict(resolved), "n_clusters": 0})
 
 
 # ------------------------------------------------------------------------------------------------------ info

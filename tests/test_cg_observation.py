@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.scripted_cg import RandomAdjustments, ScriptedCGHCT
 from cg_agent.cg_core import CGConfig, CGCore
 from cg_agent.graph import CooperationGraph
+from cg_agent.scripted_cg import RandomAdjustments, ScriptedCGHCT
 
 
 def fifo_by_stamps(graph: CooperationGraph) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,9 @@ import pytest
 import cg_agent  # noqa: F401  (registers the ids)
 from cg_agent.cg_core import CGConfig
 from cg_agent.cg_env import CGEnv
-from cg_agent.registration import ENV_IDS
+from cg_agent.registration import env_ids
+
+ENV_IDS = env_ids()
 
 SMALL = {"aii": dict(n_hunters=6, n_invaders=2, n_landmarks=3), "hct": dict(n_workers=10, n_cargos=2)}
 

@@ -488,3 +488,76 @@ def test_state_table():
     assert (workers[7] == 0).all()
     np.testing.assert_allclose(state[0, 71:87].reshape(2, 8)[1], [1, 0, 0, 0, 0.3, 0.2, 0, 0])
     np.testing.assert_array_equal(state[0, 87:], [0.5, 0.5, -1, -1])
+
+
+# --------------------------------------------------------------------------------------------- accessors
+def test_accessors_match_a_brute_force_reading_of_the_rules():
+    import math
+
+    sim = small_sim(n_envs=4, max_cycles=60)
+    sim.reset(seed=6)
+    group = weight_groups_in_index_order(sim)
+    N, C = sim.n_agents, sim.config.n_cargos
+    seen = {"won": 0, "lost": 0, "moving": 0, "carrying": 0, "dead": 0}
+    for t in range(240):
+        actions = scripted_actions(sim, group)
+        actions[3] = np.random.default_rng(t).uniform(-1, 1, actions[3].shape)  # slot 3 fails by the clock
+        moving_before = sim.moving
+        result = sim.step(actions)
+        assert (sim.cargo_started[moving_before]).all()  # a cargo flagged moving did move (start paid)
+        to, alive = sim.attached_to.tolist(), sim.alive.tolist()  # plain Python values: fast loops
+        weight, count = sim.cargo_weight.tolist(), sim.cargo_count.tolist()
+        delivered = sim.cargo_delivered.tolist()
+        cargo, dest, wpos = sim.cargo_pos.tolist(), sim.dest_pos.tolist(), sim.worker_pos.tolist()
+        attached, carrying, free = sim.attached.tolist(), sim.carrying.tolist(), sim.free.tolist()
+        onehot, moving, seats = sim.attached_onehot.tolist(), sim.moving.tolist(), sim.seats_left.tolist()
+        features, to_dest, dist = sim.cargo_features.tolist(), sim.cargo_to_dest.tolist(), sim.cargo_dest_dist
+        won, lost = sim.won.tolist(), sim.lost.tolist()
+        for b in range(sim.n_envs):
+            for i in range(N):
+                assert attached[b][i] == (to[b][i] >= 0), (t, b, i)
+                assert carrying[b][i] == (alive[b][i] and to[b][i] >= 0), (t, b, i)
+                assert free[b][i] == (alive[b][i] and to[b][i] < 0), (t, b, i)
+                assert onehot[b][i] == [to[b][i] == c for c in range(C)], (t, b, i)
+                if carrying[b][i]:  # a carrier sits on its cargo (snapped on when it attaches and as it moves)
+                    assert wpos[b][i] == cargo[b][to[b][i]], (t, b, i)
+            for c in range(C):
+                w, n, d = weight[b][c], count[b][c], delivered[b][c]
+                assert moving[b][c] == (n == w and not d) and seats[b][c] == w - n, (t, b, c)
+                assert features[b][c] == [w / N, (w - n) / N, float(n == w and not d), float(d)], (t, b, c)
+                assert to_dest[b][c] == [q - p for p, q in zip(cargo[b][c], dest[b][c], strict=True)], (t, b, c)
+                assert dist[b, c] == pytest.approx(math.dist(cargo[b][c], dest[b][c]), rel=1e-12), (t, b, c)
+            assert won[b] == all(delivered[b]) and lost[b] == (not won[b] and sim.t[b] >= sim.max_cycles), (t, b)
+            # and they agree with what the step reported for this slot
+            assert won[b] == bool(result.success[b]) and lost[b] == bool(result.terminated[b] & ~result.success[b])
+            seen["won"] += won[b]
+            seen["lost"] += lost[b]
+        seen["moving"] += int(sim.moving.sum())
+        seen["carrying"] += int(sim.carrying.sum())
+        seen["dead"] += int((~sim.alive).sum())
+        if result.terminated.any():
+            sim.reset_slots(result.terminated)
+            group[result.terminated] = weight_groups_in_index_order(sim)[result.terminated]
+    assert min(seen.values()) > 0, seen  # wins, time-outs, moving cargos, carriers and destroyed workers seen
+
+
+def test_agent_pos_and_vel_are_the_workers():
+    sim = small_sim(n_envs=2, dim=3)
+    assert sim.agent_pos.shape == sim.agent_vel.shape == (2, 10, 3)
+    assert sim.agent_pos is sim.worker_pos and sim.agent_vel is sim.worker_vel
+    sim.agent_vel[1, 2] = [0.1, 0.2, 0.3]  # the worker arrays themselves: writing through them changes the sim
+    np.testing.assert_array_equal(sim.worker_vel[1, 2], [0.1, 0.2, 0.3])
+    np.testing.assert_array_equal(sim.subset(np.array([1])).agent_vel[0, 2], [0.1, 0.2, 0.3])
+
+
+def test_a_destroyed_worker_stays_attached_but_is_neither_carrying_nor_free():
+    sim = small_sim()
+    stage(sim, cargos=[[0.0, 0.0], [1.0, 0.0]], dests=[[0.0, 0.05], [-FAR, -FAR]], weights=[2, 3])
+    attach(sim, [1, 2], cargo=0)
+    actions = zeros(sim)
+    actions[0, [1, 2]] = [0.0, 1.0]
+    sim.step(actions)  # cargo 0 reaches its destination: 1 and 2 are destroyed
+    assert sim.attached[0, [1, 2]].all() and sim.attached_onehot[0, 1].tolist() == [True, False]
+    assert not sim.carrying[0, [1, 2]].any() and not sim.free[0, [1, 2]].any()
+    assert sim.cargo_features[0, 0].tolist() == [0.2, 0.0, 0.0, 1.0]  # weight 2 of 10, full, delivered
+    assert not sim.won[0] and not sim.lost[0]

@@ -6,12 +6,12 @@ from __future__ import annotations
 import itertools
 import subprocess
 import sys
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from cg_envs.core.aii_sim import AIIConfig, AIISim
+from cg_envs.core.hct_sim import HCTConfig, HCTSim
 from cg_envs.render import aii_render, canvas, hct_render, palette, render_aii, render_hct
 from cg_envs.render.human import close_window, show_frame
 
@@ -121,6 +121,22 @@ def test_aii_destroyed_landmark_differs_from_alive():
     assert _has(dead[: aii_render._layout(512, 4.6)[0]], palette.LOST)  # the time bar says lost
 
 
+def test_aii_time_bar_follows_the_sims_win_and_loss_rules():
+    bar = aii_render._layout(512, 4.6)[0]
+    sim = _aii_scene(invader_pos=[[4.5, 0.0, 0.0], [0.0, -4.5, 1.0]])  # both beyond the clear distance 4.44
+    sim.t[0] = 30
+    assert sim.threat_cleared[0] and sim.won[0]
+    assert _has(render_aii(sim)[:bar], palette.WON)
+    sim.invader_pos[0, 1] = [0.0, -4.4, 0.0]  # one back inside: running
+    assert not sim.won[0] and _has(render_aii(sim)[:bar], palette.RUNNING)
+    sim.t[0] = sim.config.max_cycles  # survived
+    assert sim.won[0] and _has(render_aii(sim)[:bar], palette.WON)
+    sim.landmark_alive[0, 2] = False  # a lost landmark beats both
+    assert sim.landmark_lost[0] and not sim.won[0]
+    frame = render_aii(sim)
+    assert _has(frame[:bar], palette.LOST) and not _has(frame[:bar], palette.WON)
+
+
 def test_aii_time_bar_grows_and_states_differ():
     sim = AIISim(n_envs=1)
     sim.reset(seed=2)
@@ -211,25 +227,21 @@ def test_aii_rejects_bad_size():
 
 
 # --------------------------------------------------------------------------------------------- HCT
-def _hct_standin(dim: int = 2) -> SimpleNamespace:
-    """An object with HCTSim's rendering attributes: 6 workers, 2 cargos, hand-placed."""
+def _hct_scene(dim: int = 2) -> HCTSim:
+    """A one-slot HCT sim (6 workers, 2 cargos) with every entity placed by hand."""
+    sim = HCTSim(HCTConfig(n_workers=6, n_cargos=2, dim=dim, weight_fraction=1.0), n_envs=1)
+    sim.reset(seed=0)
     pad = [0.0] * (dim - 2)
-    worker = np.array([[0.0, 0.0], [0.5, 0.5], [0.5, 0.9], [-0.5, -0.5], [-1.0, 0.0], [1.0, 0.2]])
-    cargo = np.array([[-1.0, 0.0], [1.0, 0.0]])
-    dest = np.array([[0.0, 1.0], [0.0, -1.0]])
-    with_pad = lambda a: np.concatenate([a, np.tile(pad, (len(a), 1))], axis=1)[None]  # noqa: E731
-    return SimpleNamespace(
-        worker_pos=with_pad(worker),
-        alive=np.array([[True, True, False, True, True, True]]),
-        attached_to=np.array([[-1, -1, -1, -1, 0, -1]]),
-        cargo_pos=with_pad(cargo),
-        cargo_weight=np.array([[4, 9]]),
-        cargo_count=np.array([[1, 0]]),
-        cargo_delivered=np.array([[False, False]]),
-        dest_pos=with_pad(dest),
-        t=np.array([5]),
-        config=SimpleNamespace(max_cycles=150, layout_radius=1.3, n_cargos=2),
-    )
+    with_pad = lambda a: np.concatenate([np.asarray(a, float), np.tile(pad, (len(a), 1))], axis=1)  # noqa: E731
+    sim.worker_pos[0] = with_pad([[0.0, 0.0], [0.5, 0.5], [0.5, 0.9], [-0.5, -0.5], [-1.0, 0.0], [1.0, 0.2]])
+    sim.alive[0] = [True, True, False, True, True, True]
+    sim.attached_to[0] = [-1, -1, -1, -1, 0, -1]
+    sim.cargo_pos[0] = with_pad([[-1.0, 0.0], [1.0, 0.0]])
+    sim.cargo_weight[0] = [4, 9]
+    sim.cargo_count[0] = [1, 0]
+    sim.dest_pos[0] = with_pad([[0.0, 1.0], [0.0, -1.0]])
+    sim.t[0] = 5
+    return sim
 
 
 def _hct_px(u: float, v: float, size: int = 512) -> tuple[float, float]:
@@ -239,7 +251,7 @@ def _hct_px(u: float, v: float, size: int = 512) -> tuple[float, float]:
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_hct_frame_shape_and_worker_colours(dim):
-    sim = _hct_standin(dim)
+    sim = _hct_scene(dim)
     frame = render_hct(sim)
     assert frame.shape == (512, 512, 3) and frame.dtype == np.uint8
     assert render_hct(sim, size=200).shape == (200, 200, 3)
@@ -253,7 +265,7 @@ def test_hct_frame_shape_and_worker_colours(dim):
 
 
 def test_hct_cargo_fill_destination_and_delivery():
-    sim = _hct_standin()
+    sim = _hct_scene()
     frame = render_hct(sim, legend=False)
     x, y = _hct_px(0.0, -1.0)
     ring_r = hct_render.DEST_RADIUS * hct_render._layout(512, 1.7)[1].scale
@@ -274,17 +286,17 @@ def test_hct_cargo_fill_destination_and_delivery():
 
 
 def test_hct_time_bar_colours():
-    sim = _hct_standin()
+    sim = _hct_scene()
     bar = hct_render._layout(512, 1.7)[0]
     assert _has(render_hct(sim)[:bar], palette.RUNNING)
     sim.t[0] = 150
-    assert _has(render_hct(sim)[:bar], palette.LOST)
+    assert sim.lost[0] and _has(render_hct(sim)[:bar], palette.LOST)
     sim.cargo_delivered[0] = True
-    assert _has(render_hct(sim)[:bar], palette.WON)
+    assert sim.won[0] and not sim.lost[0] and _has(render_hct(sim)[:bar], palette.WON)
 
 
 def test_hct_agent_colors_labels_and_gathering_point():
-    sim = _hct_standin()
+    sim = _hct_scene()
     colors = palette.cluster_colors(6)
     frame = render_hct(sim, agent_colors=colors, gathering_points=[[0.0, -0.5]], legend=False)
     assert _pixel(frame, *_hct_px(0.0, 0.0)) == tuple(colors[0])
@@ -301,7 +313,7 @@ def test_hct_agent_colors_labels_and_gathering_point():
 
 
 def test_hct_legend_band_along_the_bottom():
-    sim = _hct_standin()
+    sim = _hct_scene()
     frame, bare = render_hct(sim), render_hct(sim, legend=False)
     band = slice(430, 505), slice(8, 505)
     assert not np.array_equal(frame[band], bare[band])
@@ -312,8 +324,7 @@ def test_hct_legend_band_along_the_bottom():
 
 
 def test_hct_renders_the_real_sim_deterministically():
-    hct_sim = pytest.importorskip("cg_envs.core.hct_sim")
-    sim = hct_sim.HCTSim(n_envs=2)
+    sim = HCTSim(n_envs=2)
     sim.reset(seed=0)
     frame = render_hct(sim, 1)
     assert frame.shape == (512, 512, 3) and frame.dtype == np.uint8

@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
 from cg_agent.cg_core import CGConfig
 from cg_agent.cg_vec_env import CGVecEnv
+from cg_agent.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
 
 
 def evaluate(config: CGConfig, controller, n_episodes: int = 100, seed: int = 0) -> dict[str, np.ndarray]:

@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     out = Path(argv[0] if argv else "results/viewer")
     out.mkdir(parents=True, exist_ok=True)
-    for env in ("aii", "hct"):
+    for env in STEPS:
         shoot(env, out / f"{env}.png")
         print(f"wrote {out / f'{env}.png'}")
     return 0

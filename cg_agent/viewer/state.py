@@ -25,7 +25,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from cg_agent.cg_core import CGConfig, CGCore
+from cg_agent.cg_core import CGConfig, CGCore, ResolvedCGConfig
 from cg_envs import get_entry
 from cg_envs.render.palette import cluster_colors, target_colors, target_label
 
@@ -47,11 +47,12 @@ def make_act(controller: str, env: str, model=None) -> Callable[[int], Act]:
         from cg_agent.evaluation import model_controller
 
         return lambda seed: model_controller(model)
-    from baselines.scripted_cg import RandomAdjustments, ScriptedCGAII, ScriptedCGHCT
+    from cg_agent.env_specs import cg_spec
     from cg_agent.evaluation import scripted_controller
+    from cg_agent.scripted_cg import RandomAdjustments
 
     if controller == "scripted":
-        return lambda seed: scripted_controller(ScriptedCGAII() if env == "aii" else ScriptedCGHCT())
+        return lambda seed: scripted_controller(cg_spec(env).scripted())
     if controller == "random":
         return lambda seed: scripted_controller(RandomAdjustments(seed=seed))
     raise ValueError(f"unknown controller {controller!r}; known: {list(CONTROLLERS)}")
@@ -69,8 +70,8 @@ class ViewerSession:
         frame_size: scene frame height in pixels (0: no frames, e.g. in tests).
     """
 
-    def __init__(self, cg_config: CGConfig, act_factory: Callable[[int], Act], seed: int = 0, graph_init=None,
-                 controller: str = "scripted", frame_size: int = 320) -> None:
+    def __init__(self, cg_config: CGConfig | ResolvedCGConfig, act_factory: Callable[[int], Act], seed: int = 0,
+                 graph_init=None, controller: str = "scripted", frame_size: int = 320) -> None:
         self.core = CGCore(cg_config, 1)
         if graph_init is not None:
             self.core.graph.set_init(*graph_init)
@@ -192,6 +193,8 @@ class ViewerSession:
         """The scene of the current step as PNG bytes (agents in their cluster's colour)."""
         from PIL import Image
 
+        if self._renderer is None:
+            raise ValueError("this session draws no frames (frame_size=0)")
         core = self.core
         hues = cluster_colors(core.n_clusters)[core.graph.cluster_of[0]]
         img = self._renderer(core.sim, 0, self.frame_size, agent_colors=hues, gathering_points=core.targets.gather)

@@ -114,6 +114,10 @@ class AIISim(BatchedSim):
         invader_goal: landmark each invader heads for, chosen at reset, shape ``(B, I)`` int64.
         bonus_paid: invader already paid its intercept bonus, shape ``(B, I)`` bool.
         hold_count: hunters holding each invader at the start of the last step, shape ``(B, I)`` int64.
+
+    Derived from these arrays on each call, by the rules ``step`` applies (consumers such as the CG targets
+    and the renderer read them instead of re-deriving the rules): ``agent_pos`` / ``agent_vel``, ``holds()``,
+    ``hold_counts()`` (now, unlike ``hold_count``), ``threat_cleared``, ``landmark_lost`` and ``won``.
     """
 
     act_dim = 3
@@ -171,17 +175,58 @@ class AIISim(BatchedSim):
         self.bonus_paid[b] = False
         self.hold_count[b] = 0
 
-    # ----------------------------------------------------------------------------------------- step
-    def _hold_counts(self) -> np.ndarray:
-        """Hunters within ``hold_radius`` of each invader now, shape ``(B, I)`` int64."""
-        d2 = pairwise_sq_dist(self.hunter_pos, self.invader_pos)  # (B, H, I)
-        return (d2 <= self.config.hold_radius**2).sum(1)
+    # ----------------------------------------------------------------------------------------- derived views
+    @property
+    def agent_pos(self) -> np.ndarray:
+        """Positions of the agents a controller moves (the hunters; ``hunter_pos``), shape ``(B, H, 3)``.
 
+        The same name on every core (HCT: the workers), for code that serves both envs. A view, not a copy.
+        """
+        return self.hunter_pos
+
+    @property
+    def agent_vel(self) -> np.ndarray:
+        """Velocities of the agents a controller moves (``hunter_vel``), shape ``(B, H, 3)``; a view."""
+        return self.hunter_vel
+
+    def holds(self) -> np.ndarray:
+        """Hunter ``h`` is within ``hold_radius`` (inclusive) of invader ``i`` now, shape ``(B, H, I)`` bool."""
+        return pairwise_sq_dist(self.hunter_pos, self.invader_pos) <= self.config.hold_radius**2
+
+    def hold_counts(self) -> np.ndarray:
+        """Hunters holding each invader now (``holds().sum(1)``), shape ``(B, I)`` int64.
+
+        The step scales an invader's force by the counts at the start of the step (kept in ``hold_count``);
+        observations and the state show the counts of the current positions.
+        """
+        return self.holds().sum(1)
+
+    @property
+    def threat_cleared(self) -> np.ndarray:
+        """Every invader is farther than ``clear_distance`` from the origin, shape ``(B,)`` bool."""
+        return np.all(sq_norm(self.invader_pos) > self.config.clear_distance**2, axis=1)
+
+    @property
+    def landmark_lost(self) -> np.ndarray:
+        """A landmark has been destroyed (the episode is lost), shape ``(B,)`` bool."""
+        return ~np.all(self.landmark_alive, axis=1)
+
+    @property
+    def won(self) -> np.ndarray:
+        """No landmark lost, and the threat is cleared or ``max_cycles`` steps are survived, shape ``(B,)`` bool.
+
+        The step's success rule read on the current state. The step itself judges the loss by the landmarks
+        destroyed in that step; in a state reached by stepping those are the only destroyed ones, so the two
+        agree there (a hand-edited state may differ).
+        """
+        return ~self.landmark_lost & (self.threat_cleared | (self.t >= self.config.max_cycles))
+
+    # ----------------------------------------------------------------------------------------- step
     def _step(self, actions: np.ndarray) -> StepResult:
         cfg = self.config
         H = cfg.n_hunters
         # 1. hold counts from the positions at the start of the step
-        n_hold = self._hold_counts()
+        n_hold = self.hold_counts()
         self.hold_count = n_hold
         # 2. forces: hunters from their (norm-clipped) actions, invaders toward their landmark
         self._force[:, :H] = clip_unit_norm(actions) * cfg.force_gain
@@ -195,12 +240,10 @@ class AIISim(BatchedSim):
                   max_speed=cfg.max_speed)
         # 4. end tests on the new positions: a loss beats a win in the same step
         hit = pairwise_sq_dist(self.invader_pos, self.landmark_pos) <= cfg.kill_radius**2  # (B, I, L)
-        destroyed = hit.any(1)  # (B, L)
+        destroyed = np.any(hit, axis=1)  # (B, L)
         self.landmark_alive &= ~destroyed
         loss = destroyed.any(1)
-        r2 = sq_norm(self.invader_pos)
-        cleared = (r2 > cfg.clear_distance**2).all(1)
-        win = ~loss & (cleared | (self.t >= cfg.max_cycles))
+        win = ~loss & (self.threat_cleared | (self.t >= cfg.max_cycles))
         reward = win.astype(np.float64) - loss
         if cfg.reward_mode == "intercept_bonus":
             newly = (n_hold >= 3) & ~self.bonus_paid
@@ -255,7 +298,7 @@ class AIISim(BatchedSim):
         hunters[..., 0:3], hunters[..., 3:6] = self.hunter_pos, self.hunter_vel
         inv = tab[:, self._tab_inv : self._tab_lm].reshape(B, I, 7)
         inv[..., 0:3], inv[..., 3:6] = self.invader_pos, self.invader_vel
-        inv[..., 6] = self._hold_counts() / 3.0
+        inv[..., 6] = self.hold_counts() / 3.0
         lm = tab[:, self._tab_lm : self._tab_time].reshape(B, L, 7)
         lm[..., 0:3], lm[..., 6] = self.landmark_pos, self.landmark_alive  # columns 3:6 stay 0 (static)
         tab[:, self._tab_time] = self.t / cfg.max_cycles
@@ -278,7 +321,7 @@ class AIISim(BatchedSim):
         cfg = self.config
         B = self.n_envs
         hunters = np.concatenate([self.hunter_pos, self.hunter_vel], axis=-1).reshape(B, -1)
-        holders = self._hold_counts()[..., None] / 3.0
+        holders = self.hold_counts()[..., None] / 3.0
         invaders = np.concatenate([self.invader_pos, self.invader_vel, holders], axis=-1).reshape(B, -1)
         landmarks = np.concatenate([self.landmark_pos, self.landmark_alive[..., None]], axis=-1).reshape(B, -1)
         time = (self.t / cfg.max_cycles)[:, None]

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, fields
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Protocol, Self, TypeVar
 
 import numpy as np
 from gymnasium.utils import seeding
+
+from cg_envs.core.checks import check_int, check_real, check_seed
 
 
 @dataclass
@@ -49,18 +51,13 @@ def validate_config_kwargs(cls: type, kwargs: dict) -> None:
 
 
 def check_positive_int(name: str, value: object) -> None:
-    """Raise ``ValueError`` unless ``value`` is an int >= 1."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    """Raise ``ValueError`` unless ``value`` is an int >= 1 (``checks.check_int`` with ``low=1``)."""
+    check_int(name, value, 1)
 
 
 def check_range(name: str, value: object, low: float, high: float, *, low_open: bool = False) -> None:
     """Raise ``ValueError`` unless ``low <= value <= high`` (``low < value`` if ``low_open``) and finite."""
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    ok = ok and np.isfinite(value) and (value > low if low_open else value >= low) and value <= high
-    if not ok:
-        bracket = "(" if low_open else "["
-        raise ValueError(f"{name} must be a number in {bracket}{low}, {high}], got {value!r}")
+    check_real(name, value, low, high, low_open=low_open)
 
 
 ACTION_KINDS = "fiu"
@@ -88,13 +85,17 @@ def action_fault(value: Any, act_dim: int) -> str | None:
     return None
 
 
-def check_seed(seed: object) -> None:
-    """Raise ``ValueError`` unless ``seed`` is None or an integer >= 0 (the seeds every core accepts)."""
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
-        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+class KwargsConfig(Protocol):
+    """A core's config dataclass: ``from_kwargs(**fields)`` builds and validates one (unknown fields raise)."""
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> Self: ...
 
 
-def coerce_config(config: Any, cls: type) -> Any:
+ConfigT = TypeVar("ConfigT", bound=KwargsConfig)
+
+
+def coerce_config(config: Any, cls: type[ConfigT]) -> ConfigT:
     """A core's config: ``None`` gives the defaults, a dict its keyword arguments, an instance itself.
 
     Raises:
@@ -115,6 +116,12 @@ def physical_memory() -> int | None:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     except (ValueError, OSError, AttributeError):
         return None
+
+
+class BatchedSimClass(Protocol):
+    """A batched core's class: ``cls(config, n_envs)``, ``config`` its config, a dict of its fields or None."""
+
+    def __call__(self, config: Any = None, n_envs: int = 1) -> BatchedSim: ...
 
 
 class BatchedSim:

@@ -77,7 +77,8 @@ Observation of worker i (float32, egocentric; ``o_c = 2d + C + 1``, ``o_d = o_c 
 
 ``obs_dim = 2d + C + 1 + C (d + 4) + C d + (N - 1)(d + 2)`` = 237 for the defaults. A destroyed other worker
 reads all zeros (relative position 0, attached 0, alive 0), so it never looks like a free worker standing on
-you. The row of a destroyed worker itself is all zeros. ``HCTSim.obs_offsets`` holds these offsets.
+you. The row of a destroyed worker itself is all zeros. ``HCTSim.obs_offsets`` holds these offsets;
+:mod:`cg_envs.core.hct_obs` builds this layout and the state below.
 
 State (float32, the global entity table flattened; ``state_dim`` = 491 for the defaults)
 ----------------------------------------------------------------------------------------
@@ -110,6 +111,7 @@ from cg_envs.core.batched import (
     coerce_config,
     validate_config_kwargs,
 )
+from cg_envs.core.hct_obs import HCTObserver, HCTObsIndex
 from cg_envs.core.kinematics import clip_unit_norm, integrate, unit
 
 _INF = float("inf")
@@ -246,7 +248,8 @@ class HCTSim(BatchedSim):
     Attributes:
         worker_pos: worker positions, shape ``(B, N, d)`` float64.
         worker_vel: worker velocities, shape ``(B, N, d)`` float64.
-        attached_to: cargo each worker holds, ``-1`` while free, shape ``(B, N)`` int64.
+        attached_to: cargo each worker holds, ``-1`` while free, shape ``(B, N)`` int64. A destroyed worker
+            keeps the index of the cargo it delivered.
         cargo_pos: cargo positions, shape ``(B, C, d)`` float64.
         cargo_vel: cargo displacement of the last step / dt (zero if it did not move), shape ``(B, C, d)``.
         cargo_weight: workers needed to move each cargo, shape ``(B, C)`` int64.
@@ -258,9 +261,10 @@ class HCTSim(BatchedSim):
         obs_offsets: start column of each observation block (``"own_pos"``, ``"own_vel"``, ``"attached"``,
             ``"time"``, ``"cargos"``, ``"destinations"``, ``"others"``).
 
-    Observation scratch buffers (two index tables and two gather buffers) take about
-    ``N (N - 1)(8 (d + 2) + 16)`` bytes per slot (118 KB for the defaults, 120 MB at ``B = 1024``);
-    ``observations`` is fastest per agent around ``B = 64`` on a 2-core box.
+    The properties below (``agent_pos`` ... ``lost``) are derived from these arrays on each access, by the
+    same rules ``step`` applies: consumers (controllers, targets, renderers) read them instead of
+    re-deriving the rules. ``observations`` and ``state`` are built by :class:`cg_envs.core.hct_obs.HCTObserver`
+    (its docstring gives the scratch memory per slot).
     """
 
     slot_arrays = (*BatchedSim.slot_arrays, "worker_pos", "worker_vel", "attached_to", "cargo_pos", "cargo_vel",
@@ -289,36 +293,51 @@ class HCTSim(BatchedSim):
         self._grid = worker_grid(N, cfg.grid_spacing, d)
         self._cargo_ids = np.arange(C)
         self._zero_row = np.zeros((), dtype=np.dtype((np.void, 8 * d)))  # one d-vector of float64 zeros
-        self._build_obs_index()
+        self._obs_index = HCTObsIndex(cfg)  # constant tables, shared with subsets
+        self.obs_offsets = self._obs_index.offsets
         self._bind_buffers()
 
     def _bind_buffers(self) -> None:
         """(Re)create the per-slot offsets and the observation scratch buffers, sized by ``n_envs``."""
-        cfg = self.config
-        B, N, C, d = self.n_envs, cfg.n_workers, cfg.n_cargos, cfg.dim
+        B, C = self.n_envs, self.config.n_cargos
         self._bin_base = np.arange(B)[:, None] * (C + 1)  # per-slot offset of the cargo-sum bins
         self._cargo_base = np.arange(B)[:, None] * C  # per-slot offset into (B * C) cargo rows
-        o_w = self.obs_offsets["others"]
-        self._worker_table = np.zeros((B, 3 * d + C + 1, N), dtype=np.float32)
-        self._front = np.empty((B, o_w, N), dtype=np.float32)
-        self._slot_table = np.zeros((B, o_w), dtype=np.float32)
-        self._records = np.zeros((B, 2 * N + 1, d + 2), dtype=np.float32)
-        self._idx_plus = np.empty((B, N, N - 1), dtype=np.intp)
-        self._idx_minus = np.empty((B, N, N - 1), dtype=np.intp)
-        self._idx_alive = np.zeros((B, N), dtype=bool)  # the alive pattern the index tables were built for
-        self._idx_valid = np.zeros(B, dtype=bool)
-        self._gather_plus = np.empty((B, N, N - 1, d + 2), dtype=np.float32)
-        self._gather_minus = np.empty((B, N, N - 1, d + 2), dtype=np.float32)
+        self._observer = HCTObserver(self._obs_index, self.config, B)
 
-    # ----------------------------------------------------------------------------------------- helpers
     def _rows(self, a: np.ndarray) -> np.ndarray:
-        """View a C-contiguous float64 ``(..., d)`` array as ``(...)`` records of ``d`` floats (no copy)."""
+        """View a C-contiguous float64 ``(..., d)`` array as ``(...)`` records of ``d`` floats (no copy).
+
+        ``_step`` copies whole d-vectors under a per-worker mask; on records that is one long loop instead of
+        a strided loop of ``d`` elements per worker.
+        """
         return a.view(self._zero_row.dtype)[..., 0]
 
+    # ----------------------------------------------------------------------------------------- derived views
     @property
-    def moving(self) -> np.ndarray:
-        """Cargo is full and not delivered, so it moves next step, shape ``(B, C)`` bool."""
-        return (self.cargo_count == self.cargo_weight) & ~self.cargo_delivered
+    def agent_pos(self) -> np.ndarray:
+        """Positions of the agents a controller moves (the workers; ``worker_pos``), shape ``(B, N, d)``.
+
+        The same name on every core (AII: the hunters), for code that serves both envs. A view, not a copy.
+        """
+        return self.worker_pos
+
+    @property
+    def agent_vel(self) -> np.ndarray:
+        """Velocities of the agents a controller moves (``worker_vel``), shape ``(B, N, d)``; a view."""
+        return self.worker_vel
+
+    @property
+    def attached(self) -> np.ndarray:
+        """Worker holds a cargo (``attached_to >= 0``), shape ``(B, N)`` bool.
+
+        Destroyed workers count: they stay attached to the cargo they delivered. ``carrying`` excludes them.
+        """
+        return self.attached_to >= 0
+
+    @property
+    def carrying(self) -> np.ndarray:
+        """Worker is alive and attached to a cargo (it moves with it), shape ``(B, N)`` bool."""
+        return self.alive & (self.attached_to >= 0)
 
     @property
     def free(self) -> np.ndarray:
@@ -326,9 +345,51 @@ class HCTSim(BatchedSim):
         return self.alive & (self.attached_to < 0)
 
     @property
+    def attached_onehot(self) -> np.ndarray:
+        """One-hot of the cargo each worker is attached to (all False while free), shape ``(B, N, C)`` bool.
+
+        Like ``attached``, a destroyed worker keeps its delivered cargo's entry.
+        """
+        return self.attached_to[..., None] == self._cargo_ids
+
+    @property
+    def moving(self) -> np.ndarray:
+        """Cargo is full and not delivered, so it moves next step, shape ``(B, C)`` bool."""
+        return (self.cargo_count == self.cargo_weight) & ~self.cargo_delivered
+
+    @property
     def seats_left(self) -> np.ndarray:
-        """Workers a cargo still needs before it moves, shape ``(B, C)`` int64."""
+        """Workers a cargo still needs before it moves, ``cargo_weight - cargo_count``, shape ``(B, C)`` int64."""
         return self.cargo_weight - self.cargo_count
+
+    @property
+    def cargo_features(self) -> np.ndarray:
+        """Per cargo: weight / N, seats still needed / N, moving, delivered; shape ``(B, C, 4)`` float64.
+
+        The four cargo numbers of the observation and the state (and of the CG targets).
+        """
+        n = self.config.n_workers
+        return np.stack([self.cargo_weight / n, self.seats_left / n, self.moving, self.cargo_delivered], axis=-1)
+
+    @property
+    def cargo_to_dest(self) -> np.ndarray:
+        """Vector from each cargo to its own destination, ``dest_pos - cargo_pos``, shape ``(B, C, d)`` float64."""
+        return self.dest_pos - self.cargo_pos
+
+    @property
+    def cargo_dest_dist(self) -> np.ndarray:
+        """Distance from each cargo to its destination (delivered once <= ``deliver_radius``), shape ``(B, C)``."""
+        return np.linalg.norm(self.cargo_to_dest, axis=-1)
+
+    @property
+    def won(self) -> np.ndarray:
+        """Every cargo is delivered (the step's success rule), shape ``(B,)`` bool."""
+        return np.all(self.cargo_delivered, axis=1)
+
+    @property
+    def lost(self) -> np.ndarray:
+        """Step ``max_cycles`` is reached with a cargo undelivered (the episode failed), shape ``(B,)`` bool."""
+        return ~self.won & (self.t >= self.config.max_cycles)
 
     # ----------------------------------------------------------------------------------------- reset
     def _reset_slot(self, b: int, rng: np.random.Generator) -> None:
@@ -392,7 +453,7 @@ class HCTSim(BatchedSim):
             np.copyto(self._rows(self.worker_vel), np.take(cargo_rows, slot_cargo, axis=0, mode="clip"), where=carried)
 
         # 3. free workers in reach attach to the nearest open cargo; lowest agent index wins the seats
-        seats = self.cargo_weight - self.cargo_count
+        seats = self.seats_left
         open_cargo = ~self.cargo_delivered & (seats > 0)
         if free.any() and open_cargo.any():
             # cargo-major (B, C, N) so that the inner loops run over workers; a loop over coordinates
@@ -405,7 +466,7 @@ class HCTSim(BatchedSim):
             if reach.any():
                 d2[~reach] = _INF
                 choice = d2.argmin(1)  # (B, N): the nearest open cargo in reach (ties: lowest index)
-                pick = (choice[:, None, :] == self._cargo_ids[:, None]) & reach.any(1)[:, None, :]
+                pick = (choice[:, None, :] == self._cargo_ids[:, None]) & np.any(reach, axis=1)[:, None, :]
                 if (pick.sum(2) > seats).any():  # more takers than seats somewhere: lowest indices first
                     pick &= np.cumsum(pick, axis=2) <= seats[:, :, None]
                 jb, jn = np.nonzero(pick.any(1))
@@ -424,70 +485,12 @@ class HCTSim(BatchedSim):
             doomed = (self.attached_to >= 0) & arrived.ravel()[cargo_row]
             self.alive &= ~doomed
             self.worker_vel[doomed] = 0.0
-        success = self.cargo_delivered.all(1)
+        success = self.won
         reward += cfg.success_reward * success
         terminated = success | (self.t >= cfg.max_cycles)
         return StepResult(reward=reward, terminated=terminated, success=success)
 
     # ----------------------------------------------------------------------------------------- views
-    def _build_obs_index(self) -> None:
-        """Precompute the constant index tables of ``observations`` (scratch buffers: ``_bind_buffers``).
-
-        Both column blocks of the observation are built with gathers into preallocated buffers and one
-        arithmetic pass with long inner loops: ufuncs over small strided per-entity records (inner loops of
-        2-4 elements) were measured 2-3x slower here, and fresh temporaries of this size cost page faults.
-
-        * Front (own features, cargos, destinations; ``o_w`` columns), feature-major per slot: a worker
-          table ``(B, K, N)`` with rows ``pos, vel, one-hot, -pos, 0`` is gathered along ``K`` into the
-          front columns, and the slot table (time, cargo and destination features) is added.
-        * Others (``(N - 1)(d + 2)`` columns): records ``[pos, attached, alive]`` (rows ``0..N-1``),
-          ``[pos, 0, 0]`` (rows ``N..2N-1``) and a zero record (row ``2N``) per slot; the block is
-          ``rec[plus] - rec[minus]`` with ``plus = other j``, ``minus = N + i``, both pointing at the zero
-          record where ``j`` is destroyed. The index tables are rebuilt only for slots whose ``alive``
-          changed (deliveries, resets, or a hand edit).
-
-        The loops below run once at construction.
-        """
-        cfg = self.config
-        N, C, d = cfg.n_workers, cfg.n_cargos, cfg.dim
-        o_c = 2 * d + C + 1
-        o_d = o_c + C * (d + 4)
-        o_w = o_d + C * d
-        self.obs_offsets = {"own_pos": 0, "own_vel": d, "attached": 2 * d, "time": 2 * d + C, "cargos": o_c,
-                            "destinations": o_d, "others": o_w}
-        # worker table rows: pos 0..d-1, vel d..2d-1, one-hot 2d..2d+C-1, -pos 2d+C..3d+C-1, zero 3d+C
-        neg, zero = 2 * d + C, 3 * d + C
-        cols = np.full(o_w, zero, dtype=np.int64)
-        cols[: 2 * d + C] = np.arange(2 * d + C)
-        for c in range(C):
-            cols[o_c + c * (d + 4) : o_c + c * (d + 4) + d] = np.arange(neg, neg + d)
-            cols[o_d + c * d : o_d + (c + 1) * d] = np.arange(neg, neg + d)
-        self._front_cols = cols
-        self._onehot_ids = np.arange(C)[None, :, None]
-        others = [[j for j in range(N) if j != i] for i in range(N)]
-        self._others = np.array(others, dtype=np.intp).reshape(N, N - 1)
-        self._own_rows = np.repeat(N + np.arange(N, dtype=np.intp), N - 1).reshape(N, N - 1)
-
-    def _refresh_pair_index(self) -> None:
-        """Point the others-block gathers of destroyed workers at the zero record, for slots that changed."""
-        changed = np.flatnonzero((self.alive != self._idx_alive).any(1) | ~self._idx_valid)
-        if changed.size == 0:
-            return
-        N = self.n_agents
-        alive = self.alive[changed]
-        seen = alive[:, self._others]  # (S, N, N - 1): is the other worker alive
-        base = (changed * (2 * N + 1))[:, None, None]
-        self._idx_plus[changed] = np.where(seen, self._others, 2 * N) + base
-        self._idx_minus[changed] = np.where(seen, self._own_rows, 2 * N) + base
-        self._idx_alive[changed] = alive
-        self._idx_valid[changed] = True
-
-    def _cargo_features(self) -> np.ndarray:
-        """Weight / N, still needed / N, moving, delivered of every cargo, shape ``(B, C, 4)`` float64."""
-        n = self.config.n_workers
-        return np.stack([self.cargo_weight / n, (self.cargo_weight - self.cargo_count) / n, self.moving,
-                         self.cargo_delivered], axis=-1)
-
     def observations(self, out: np.ndarray | None = None) -> np.ndarray:
         """Egocentric observation of every worker (layout in the module docstring).
 
@@ -497,47 +500,7 @@ class HCTSim(BatchedSim):
         Returns:
             Shape ``(B, N, obs_dim)`` float32: ``out``, or a new array.
         """
-        cfg = self.config
-        B, N, C, d = self.n_envs, cfg.n_workers, cfg.n_cargos, cfg.dim
-        off = self.obs_offsets
-        o_c, o_d, o_w = off["cargos"], off["destinations"], off["others"]
-        if out is None:
-            out = np.empty((B, N, self.obs_dim), dtype=np.float32)
-        elif out.shape != (B, N, self.obs_dim) or out.dtype != np.float32:
-            raise ValueError(f"out must be float32 of shape {(B, N, self.obs_dim)}, got {out.dtype} {out.shape}")
-
-        # front block: own features, cargos and destinations relative to the worker
-        slot = self._slot_table
-        slot[:, off["time"]] = self.t / cfg.max_cycles
-        cargo_rec = slot[:, o_c:o_d].reshape(B, C, d + 4)
-        cargo_rec[..., :d] = self.cargo_pos
-        cargo_rec[..., d:] = self._cargo_features()
-        slot[:, o_d:o_w] = self.dest_pos.reshape(B, C * d)
-        wt = self._worker_table
-        wt[:, :d] = self.worker_pos.transpose(0, 2, 1)
-        wt[:, d : 2 * d] = self.worker_vel.transpose(0, 2, 1)
-        np.equal(self.attached_to[:, None, :], self._onehot_ids, out=wt[:, 2 * d : 2 * d + C])
-        np.negative(wt[:, :d], out=wt[:, 2 * d + C : 3 * d + C])
-        np.take(wt, self._front_cols, axis=1, out=self._front, mode="clip")
-        np.add(self._front.transpose(0, 2, 1), slot[:, None, :], out=out[:, :, :o_w])
-
-        # others block: every other worker's record relative to the worker (zeros if destroyed)
-        if N > 1:
-            self._refresh_pair_index()
-            rec = self._records
-            rec[:, :N, :d] = self.worker_pos
-            np.logical_and(self.attached_to >= 0, self.alive, out=rec[:, :N, d])
-            rec[:, :N, d + 1] = self.alive
-            rec[:, N : 2 * N, :d] = rec[:, :N, :d]
-            flat = rec.reshape(B * (2 * N + 1), d + 2)
-            # mode="clip": the indices are always in range, and it lets take write straight into the buffer
-            np.take(flat, self._idx_plus, axis=0, out=self._gather_plus, mode="clip")
-            np.take(flat, self._idx_minus, axis=0, out=self._gather_minus, mode="clip")
-            np.subtract(self._gather_plus.reshape(B, N, -1), self._gather_minus.reshape(B, N, -1),
-                        out=out[:, :, o_w:])
-        if not self.alive.all():
-            out[~self.alive] = 0.0  # a destroyed worker's own row
-        return out
+        return self._observer.observations(self, out)
 
     def state(self) -> np.ndarray:
         """Global entity table, flattened (layout in the module docstring).
@@ -545,12 +508,4 @@ class HCTSim(BatchedSim):
         Returns:
             Shape ``(B, state_dim)`` float32.
         """
-        cfg = self.config
-        B, C = self.n_envs, cfg.n_cargos
-        onehot = self.attached_to[..., None] == self._cargo_ids
-        workers = np.concatenate([self.worker_pos, self.worker_vel, onehot, self.alive[..., None]], axis=-1)
-        workers *= self.alive[..., None]
-        cargos = np.concatenate([self.cargo_pos, self.cargo_vel, self._cargo_features()], axis=-1)
-        parts = [(self.t / cfg.max_cycles)[:, None], workers.reshape(B, -1), cargos.reshape(B, -1),
-                 self.dest_pos.reshape(B, C * cfg.dim)]
-        return np.concatenate(parts, axis=1).astype(np.float32)
+        return self._observer.state(self)

@@ -12,13 +12,16 @@ __all__ = ["RandomPolicy", "ScriptedAII", "ScriptedHCT", "make_policy"]
 
 
 def make_policy(env: str, name: str, seed: int | None = None):
-    """Build a policy by name: ``"scripted"`` or ``"random"`` for env ``"aii"`` or ``"hct"``."""
+    """Build a policy by name: ``"scripted"`` (the env's registered scripted policy) or ``"random"``.
+
+    Raises:
+        ValueError: an unknown env or policy name, or an env without a scripted policy.
+    """
+    from cg_envs import get_entry
+
+    entry = get_entry(env)
     if name == "random":
         return RandomPolicy(seed=seed)
     if name == "scripted":
-        if env == "aii":
-            return ScriptedAII()
-        if env == "hct":
-            return ScriptedHCT()
-        raise ValueError(f"unknown env {env!r}; known: ['aii', 'hct']")
+        return entry.load_scripted()()
     raise ValueError(f"unknown policy {name!r}; known: ['random', 'scripted']")

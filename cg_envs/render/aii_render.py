@@ -25,8 +25,10 @@ Colours (all from ``cg_envs.render.palette``, qualitative tab10 values):
 * time bar: grey while running, green once won (threat cleared or ``max_cycles`` survived), red once a
   landmark is lost.
 
-Hold counts are computed from the positions shown (hunters within ``hold_radius``, inclusive), so a frame
-always agrees with itself; the sim's own ``hold_count`` is from the start of the last step.
+Holds and the episode status come from the sim's accessors (``holds()``, ``landmark_lost``, ``won``), so a
+frame applies exactly the sim's rules. Holds are those of the positions shown (hunters within ``hold_radius``,
+inclusive), so a frame always agrees with itself; the sim's own ``hold_count`` is from the start of the last
+step.
 """
 
 from __future__ import annotations
@@ -124,7 +126,8 @@ def render_aii(sim: AIISim, b: int = 0, size: int = 512, *, agent_colors=None, g
     """Draw slot ``b`` of an AII sim as a top view and a side view side by side (legend: module docstring).
 
     Args:
-        sim: the batched AII core (``cg_envs.core.aii_sim.AIISim``) or any object with the same attributes.
+        sim: the batched AII core (``cg_envs.core.aii_sim.AIISim``) or any object with the same attributes and
+            accessors (``holds()``, ``landmark_lost``, ``won``).
         b: env slot to draw.
         size: frame height in pixels (>= 32); the frame is twice as wide.
         agent_colors: optional ``(H, 3)`` RGB, one colour per hunter (the CG render: by cluster); by
@@ -156,15 +159,13 @@ def render_aii(sim: AIISim, b: int = 0, size: int = 512, *, agent_colors=None, g
     draw = canvas.draw_on(image)
 
     # holders: hunters within hold_radius of each invader, from the positions drawn
-    diff = hunters[:, None, :] - invaders[None, :, :]
-    holds = np.einsum("hid,hid->hi", diff, diff) <= cfg.hold_radius**2  # (H, I)
-    holding = holds.any(1)  # (H,)
+    holds = np.asarray(sim.holds()[b], dtype=bool)  # (H, I)
+    holding = np.any(holds, axis=1)  # (H,)
     n_hold = holds.sum(0)  # (I,)
 
     # time bar: grey while running, green once won, red once a landmark is lost
-    lost = not alive.all()
-    cleared = bool((np.einsum("id,id->i", invaders, invaders) > clear**2).all())
-    won = not lost and (cleared or t >= cfg.max_cycles)
+    lost = bool(sim.landmark_lost[b])
+    won = bool(sim.won[b])
     bar, vps = _layout(size, extent)
     canvas.time_bar(draw, 2 * size, t / cfg.max_cycles, bar,
                     palette.LOST if lost else palette.WON if won else palette.RUNNING)
@@ -185,7 +186,7 @@ def render_aii(sim: AIISim, b: int = 0, size: int = 512, *, agent_colors=None, g
         colors[n_l + n_i :] = np.where(holding[:, None], HUNTER_HOLDING, HUNTER)
     else:
         colors[n_l + n_i :] = agent_colors
-    colors = [canvas.rgb(c) for c in colors.tolist()]
+    fills = [canvas.rgb(c) for c in colors.tolist()]
     radii = np.repeat([r_landmark, r_invader, r_hunter], [n_l, n_i, n_h]).tolist()
     ring_of = np.minimum(n_hold, 3).tolist()
 
@@ -206,7 +207,7 @@ def render_aii(sim: AIISim, b: int = 0, size: int = 512, *, agent_colors=None, g
         # painter's order: the top view looks down -z (high z on top), the side view along +y (low y on top)
         depth = every[:, 2] if v == 1 else -every[:, 1]
         for j in np.argsort(depth, kind="stable").tolist():
-            canvas.disc(draw, x[j], y[j], radii[j], colors[j])
+            canvas.disc(draw, x[j], y[j], radii[j], fills[j])
         for j in np.flatnonzero(~alive).tolist():
             canvas.cross(draw, x[j], y[j], 0.8 * r_landmark, DEAD_CROSS, lw)
         for j in np.flatnonzero(holding).tolist():

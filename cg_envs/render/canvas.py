@@ -12,9 +12,10 @@ about ten times more than stamping its mask, and most labels (``I0``, ``C1 3/4``
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -95,7 +96,15 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def rgb(color) -> Color | None:
+@overload
+def rgb(color: None) -> None: ...
+
+
+@overload
+def rgb(color: Sequence[Any] | np.ndarray) -> Color: ...
+
+
+def rgb(color: Sequence[Any] | np.ndarray | None) -> Color | None:
     """A colour as the tuple of Python ints Pillow takes (``None`` stays ``None``)."""
     return None if color is None else (int(color[0]), int(color[1]), int(color[2]))
 

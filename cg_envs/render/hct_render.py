@@ -106,7 +106,8 @@ def render_hct(sim: HCTSim, b: int = 0, size: int = 512, *, agent_colors=None, g
     """Draw slot ``b`` of an HCT sim top-down (legend: module docstring).
 
     Args:
-        sim: the batched HCT core (``cg_envs.core.hct_sim.HCTSim``) or any object with the same attributes.
+        sim: the batched HCT core (``cg_envs.core.hct_sim.HCTSim``) or any object with the same attributes and
+            accessors (``free``, ``carrying``, ``won``, ``lost``).
         b: env slot to draw.
         size: frame side in pixels (>= 32).
         agent_colors: optional ``(N, 3)`` RGB, one colour per worker (the CG render: by cluster); by default
@@ -123,8 +124,8 @@ def render_hct(sim: HCTSim, b: int = 0, size: int = 512, *, agent_colors=None, g
     size = int(size)
     cfg = sim.config
     workers = np.asarray(sim.worker_pos[b], dtype=np.float64)[:, :2]  # (N, 2), dim=3 projected onto x-y
-    alive = np.asarray(sim.alive[b], dtype=bool)  # (N,)
-    attached = np.asarray(sim.attached_to[b], dtype=np.int64)  # (N,), -1 free
+    free = np.asarray(sim.free[b], dtype=bool)  # (N,) alive and not attached
+    carrying = np.asarray(sim.carrying[b], dtype=bool)  # (N,) alive and attached
     cargo = np.asarray(sim.cargo_pos[b], dtype=np.float64)[:, :2]  # (C, 2)
     weight = np.asarray(sim.cargo_weight[b], dtype=np.int64)  # (C,)
     count = np.asarray(sim.cargo_count[b], dtype=np.int64)  # (C,)
@@ -145,8 +146,7 @@ def render_hct(sim: HCTSim, b: int = 0, size: int = 512, *, agent_colors=None, g
     bar, vp = _layout(size, extent)
 
     # time bar: grey while running, green once every cargo is delivered, red when time ran out before that
-    won = bool(delivered.all())
-    lost = not won and t >= cfg.max_cycles
+    won, lost = bool(sim.won[b]), bool(sim.lost[b])
     canvas.time_bar(draw, size, t / cfg.max_cycles, bar, palette.WON if won else palette.LOST if lost
                     else palette.RUNNING)
     px = canvas.text_px(size)
@@ -178,13 +178,12 @@ def render_hct(sim: HCTSim, b: int = 0, size: int = 512, *, agent_colors=None, g
 
     colors = np.empty((n_w, 3), dtype=np.uint8)
     if agent_colors is None:
-        colors[:] = np.where((attached >= 0)[:, None], WORKER_ATTACHED, WORKER)
+        colors[:] = np.where(carrying[:, None], WORKER_ATTACHED, WORKER)  # destroyed workers are not drawn
     else:
         colors[:] = agent_colors
-    colors = [canvas.rgb(c) for c in colors.tolist()]
-    free = alive & (attached < 0)
+    fills = [canvas.rgb(c) for c in colors.tolist()]
     for i in np.flatnonzero(free).tolist():
-        canvas.disc(draw, wx[i], wy[i], r_worker, colors[i])
+        canvas.disc(draw, wx[i], wy[i], r_worker, fills[i])
 
     half = ((0.035 + 0.012 * np.sqrt(np.maximum(weight, 0))) * vp.scale).tolist()  # (C,) half side, pixels
     frac = np.clip(count / np.maximum(weight, 1), 0.0, 1.0).tolist()
@@ -197,7 +196,6 @@ def render_hct(sim: HCTSim, b: int = 0, size: int = 512, *, agent_colors=None, g
         canvas.text(draw, cx[c], top - 2 * k - 1, f"C{c} {count[c]}/{weight[c]}", faded(CARGO_SHADE, c),
                     px, "mb")
 
-    on = alive & (attached >= 0) & (attached < n_c)
-    for i in np.flatnonzero(on).tolist():
-        canvas.disc(draw, wx[i], wy[i], r_worker, colors[i], ATTACHED_OUTLINE, 1)
+    for i in np.flatnonzero(carrying).tolist():
+        canvas.disc(draw, wx[i], wy[i], r_worker, fills[i], ATTACHED_OUTLINE, 1)
     return canvas.to_array(image)

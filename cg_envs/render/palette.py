@@ -66,7 +66,8 @@ LOST: Color = RED
 
 def blend(color: Color, toward: Color, amount: float) -> Color:
     """Mix ``amount`` (0..1) of ``toward`` into ``color``, e.g. to fade a colour toward the background."""
-    return tuple(int(round(c + (t - c) * amount)) for c, t in zip(color, toward, strict=True))
+    r, g, b = (int(round(c + (t - c) * amount)) for c, t in zip(color, toward, strict=True))
+    return r, g, b
 
 
 def cluster_colors(n: int) -> np.ndarray:
@@ -103,6 +104,7 @@ def target_colors(names: list[str]) -> np.ndarray:
     return np.asarray([target_color(n) for n in names], dtype=np.uint8).reshape(len(names), 3)
 
 
-def mpl(color) -> tuple[float, ...]:
+def mpl(color) -> tuple[float, float, float]:
     """An RGB colour (0..255) as the 0..1 floats matplotlib takes."""
-    return tuple(float(c) / 255.0 for c in color)
+    r, g, b = (float(c) / 255.0 for c in color)
+    return r, g, b

@@ -1,0 +1,106 @@
+"""What CG-MARL needs to know of each benchmark, named by the env registry (``cg_envs.EnvEntry.cg``).
+
+``cg_envs`` holds one registry entry per benchmark; its ``cg`` field is the ``"module:object"`` name of a
+``CGEnvSpec`` (for the built-in benchmarks, ``AII`` and ``HCT`` below). ``cg_spec(env)`` resolves it. Every
+per-env fact of the method layer lives here, so that ``cg_agent`` has no branch on env names:
+
+| fact | AII | HCT | source |
+|---|---|---|---|
+| clusters K | 6 | 6 | the paper ("in both experiments n_k = 6") |
+| t_deg (env steps between decisions) | 5 | 25 | the reference configs |
+| head start: env steps x decisions per step | 1 x 15 | 4 x 3 | the reference configs |
+| target table | ``AIITargets`` (gathering points on) | ``HCTTargets`` (gathering point off) | reference sets |
+| scripted CG controller | ``ScriptedCGAII`` | ``ScriptedCGHCT`` | ours (``cg_agent.scripted_cg``) |
+| embedded train config | ``cg_agent/configs/aii.toml`` | ``cg_agent/configs/hct.toml`` | ours, paper values |
+| Gymnasium id | ``cg_agent/AII-CG-v0`` | ``cg_agent/HCT-CG-v0`` | ours |
+
+Importing this module does not import torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from cg_agent.scripted_cg import ScriptedCGAII, ScriptedCGHCT
+from cg_agent.targets import AIITargets, HCTTargets
+from cg_envs import get_entry
+
+SCHEDULE_FIELDS = ("n_clusters", "t_deg", "head_start_steps", "head_start_moves")
+"""The ``CGConfig`` fields whose ``None`` takes the env's default."""
+
+
+@dataclass(frozen=True)
+class CGEnvSpec:
+    """The Cooperation-Graph facts of one benchmark."""
+
+    targets: Callable[[Any, bool | None], Any]
+    """``targets(sim, gathering_points)`` -> the env's target table (``kinematics``, ``agent_features``,
+    ``target_features``, ``n_targets``, ``names``, ``gather``; see ``cg_agent.targets``); ``None`` takes the
+    env's reference choice of gathering points."""
+    defaults: Mapping[str, int]
+    """Default of every ``SCHEDULE_FIELDS`` entry (K and the Time Step Degeneration schedule)."""
+    scripted: Callable[[], Any]
+    """Builds the scripted CG controller (``act(core) -> mu (B, 4)``), the ``scripted_cg`` ceiling."""
+    config: str
+    """The embedded ``cg-agent train`` config: ``"package:relative/path.toml"`` or a file path."""
+    gym_id: str
+    """Gymnasium id of the single-controller env (``cg_agent.registration``)."""
+
+    def __post_init__(self) -> None:
+        missing = [k for k in SCHEDULE_FIELDS if k not in self.defaults]
+        if missing:
+            raise ValueError(f"CGEnvSpec.defaults lacks {missing}; it needs {list(SCHEDULE_FIELDS)}")
+
+    def config_path(self) -> Path:
+        """The embedded config file."""
+        if ":" in self.config and not Path(self.config).is_absolute():
+            package, rel = self.config.split(":", 1)
+            return Path(str(resources.files(package) / rel))
+        return Path(self.config)
+
+
+AII = CGEnvSpec(
+    targets=lambda sim, gathering_points: AIITargets(sim, True if gathering_points is None else gathering_points),
+    defaults={"n_clusters": 6, "t_deg": 5, "head_start_steps": 1, "head_start_moves": 15},
+    scripted=ScriptedCGAII,
+    config="cg_agent:configs/aii.toml",
+    gym_id="cg_agent/AII-CG-v0",
+)
+"""AII: invaders, landmarks and four gathering points as targets; one decision every 5 env steps."""
+
+HCT = CGEnvSpec(
+    targets=lambda sim, gathering_points: HCTTargets(sim, False if gathering_points is None else gathering_points),
+    defaults={"n_clusters": 6, "t_deg": 25, "head_start_steps": 4, "head_start_moves": 3},
+    scripted=ScriptedCGHCT,
+    config="cg_agent:configs/hct.toml",
+    gym_id="cg_agent/HCT-CG-v0",
+)
+"""HCT: cargos and their destinations as targets; one decision every 25 env steps."""
+
+
+def cg_spec(env: str) -> CGEnvSpec:
+    """The Cooperation-Graph facts of ``env`` (its registry entry's ``cg``).
+
+    Raises:
+        ValueError: an unknown env, an env whose entry names no CG facts, or a name that is not a ``CGEnvSpec``.
+    """
+    entry = get_entry(env)
+    if not entry.cg:
+        raise ValueError(f"CG-MARL does not support env {env!r}: its registry entry names no CG facts (cg)")
+    module, _, name = entry.cg.partition(":")
+    spec = getattr(importlib.import_module(module), name)
+    if not isinstance(spec, CGEnvSpec):
+        raise ValueError(f"{entry.cg} (the cg facts of env {env!r}) is a {type(spec).__name__}, not a CGEnvSpec")
+    return spec
+
+
+def cg_env_names() -> list[str]:
+    """The registered benchmarks CG-MARL supports (their entry names CG facts), sorted."""
+    from cg_envs import REGISTRY
+
+    return sorted(name for name, entry in REGISTRY.items() if entry.cg)
