@@ -263,7 +263,7 @@ class CGCore:
         rows = np.arange(sim.n_envs)[:, None]
         target_of_agent = target_of[rows, cluster_of]  # (B, N)
         pos, vel = self.targets.kinematics(sim)  # (B, T, D)
-        agent_pos, agent_vel = self._agent_kinematics(sim)
+        agent_pos, agent_vel = sim.agent_pos, sim.agent_vel
         # one flat gather per table (take_along_axis on (B, T, D) was measured 10-20x slower here)
         flat = (target_of_agent + rows * self.n_targets).ravel()
         d = pos.shape[-1]
@@ -286,10 +286,6 @@ class CGCore:
         noop, total = self._noop
         self._noop[:] = 0
         return float(noop / total) if total else float("nan")
-
-    @staticmethod
-    def _agent_kinematics(sim) -> tuple[np.ndarray, np.ndarray]:
-        return sim.agent_pos, sim.agent_vel
 
     def step(self, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Apply one adjustment per slot, then run each slot's env up to its next decision.

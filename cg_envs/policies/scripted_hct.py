@@ -48,7 +48,7 @@ class ScriptedHCT:
             diff = sim.worker_pos[fresh][:, :, None, :] - sim.cargo_pos[fresh][:, None, :, :]
             self.group[fresh] = weight_groups(np.sqrt((diff**2).sum(-1)), sim.cargo_weight[fresh])
         rows = np.arange(sim.n_envs)[:, None]
-        attached = sim.attached_to >= 0
+        attached = sim.attached  # the sim's own rule (destroyed workers stay attached to their cargo)
         cargo = np.where(attached, sim.attached_to, np.maximum(self.group, 0))
         to_cargo = sim.cargo_pos[rows, cargo] - sim.worker_pos
         to_dest = sim.dest_pos[rows, cargo] - sim.cargo_pos[rows, cargo]
