@@ -46,8 +46,8 @@ from dataclasses import dataclass, field
 import gymnasium
 import numpy as np
 
-from cg_agent.cluster_actions import ClusterContext, get_cluster_action
-from cg_agent.env_specs import SCHEDULE_FIELDS, cg_spec
+from cg_agent.cluster_actions import ClusterContext
+from cg_agent.env_specs import SCHEDULE_FIELDS, cg_spec, env_cluster_action
 from cg_agent.graph import CooperationGraph
 from cg_envs import get_entry
 from cg_envs.core.batched import BatchedSim, check_positive_int
@@ -72,7 +72,8 @@ class CGConfig:
     head_start_moves: int | None = None
     """Decisions per head-start env step (AII 15, HCT 3, reference)."""
     cluster_action: str = "lead_pursuit"
-    """Registered cluster-action (``cg_agent.cluster_actions``)."""
+    """Cluster-action: a registered one (``cg_agent.cluster_actions``) or one of the env's own (HCT: ``"escort"``,
+    an addition of ours, ``cg_agent.cluster_action_escort``)."""
     lead: float = 0.8
     """Lead factor on the target velocity in the cluster-action."""
     gathering_points: bool | None = None
@@ -94,7 +95,7 @@ class CGConfig:
         if hs is not None and (isinstance(hs, bool) or not isinstance(hs, (int, np.integer)) or hs < 0):
             raise ValueError(f"head_start_steps must be an integer >= 0, got {hs!r}")
         check_positive_int("init_draws", self.init_draws)
-        get_cluster_action(self.cluster_action)
+        env_cluster_action(self.env, self.cluster_action)
 
     def resolved(self) -> ResolvedCGConfig:
         """The same configuration with every ``None`` schedule field replaced by the env's default."""
@@ -180,7 +181,7 @@ class CGCore:
             rng, self.n_agents, self.n_clusters, self.n_targets, n_draws=cfg.init_draws
         )
         self.graph.set_init(init_c, init_t)
-        self.cluster_action = get_cluster_action(cfg.cluster_action)
+        self.cluster_action = env_cluster_action(cfg.env, cfg.cluster_action)
         self.moves_done = np.zeros(self.n_envs, dtype=np.int64)
         # optional f(core) called after every env step of the full batch (rendering)
         self.env_step_hook: Callable[[CGCore], None] | None = None

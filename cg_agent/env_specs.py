@@ -13,12 +13,14 @@ per-env fact of the method layer lives here, so that ``cg_agent`` has no branch 
 | scripted CG controller | ``ScriptedCGAII`` | ``ScriptedCGHCT`` | ours (``cg_agent.scripted_cg``) |
 | embedded train config | ``cg_agent/configs/aii.toml`` | ``cg_agent/configs/hct.toml`` | ours, paper values |
 | Gymnasium id | ``cg_agent/AII-CG-v0`` | ``cg_agent/HCT-CG-v0`` | ours |
+| env-specific cluster-actions | none | ``"escort"`` (``cluster_action_escort``) | ours, a prior, off by default |
 
 Importing this module does not import torch.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -26,6 +28,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from cg_agent.cluster_action_escort import escort
+from cg_agent.cluster_actions import CLUSTER_ACTIONS, ClusterAction
 from cg_agent.scripted_cg import ScriptedCGAII, ScriptedCGHCT
 from cg_agent.targets import AIITargets, HCTTargets
 from cg_envs import get_entry
@@ -50,11 +54,17 @@ class CGEnvSpec:
     """The embedded ``cg-agent train`` config: ``"package:relative/path.toml"`` or a file path."""
     gym_id: str
     """Gymnasium id of the single-controller env (``cg_agent.registration``)."""
+    cluster_actions: Mapping[str, ClusterAction] = dataclasses.field(default_factory=dict)
+    """Cluster-actions that only make sense on this env (they read its core's own arrays), by name, on top of
+    the registered ones every env has (``cg_agent.cluster_actions``)."""
 
     def __post_init__(self) -> None:
         missing = [k for k in SCHEDULE_FIELDS if k not in self.defaults]
         if missing:
             raise ValueError(f"CGEnvSpec.defaults lacks {missing}; it needs {list(SCHEDULE_FIELDS)}")
+        clash = sorted(set(self.cluster_actions) & set(CLUSTER_ACTIONS))
+        if clash:
+            raise ValueError(f"CGEnvSpec.cluster_actions {clash} shadow registered cluster-actions")
 
     def config_path(self) -> Path:
         """The embedded config file."""
@@ -79,6 +89,7 @@ HCT = CGEnvSpec(
     scripted=ScriptedCGHCT,
     config="cg_agent:configs/hct.toml",
     gym_id="cg_agent/HCT-CG-v0",
+    cluster_actions={"escort": escort},
 )
 """HCT: cargos and their destinations as targets; one decision every 25 env steps."""
 
@@ -97,6 +108,23 @@ def cg_spec(env: str) -> CGEnvSpec:
     if not isinstance(spec, CGEnvSpec):
         raise ValueError(f"{entry.cg} (the cg facts of env {env!r}) is a {type(spec).__name__}, not a CGEnvSpec")
     return spec
+
+
+def env_cluster_action(env: str, name: str) -> ClusterAction:
+    """The cluster-action ``name`` on ``env``: a registered one, or one of the env's own (``cluster_actions``).
+
+    Raises:
+        ValueError: ``name`` is neither, with the names ``env`` allows.
+    """
+    own = cg_spec(env).cluster_actions
+    if name in own:
+        return own[name]
+    if name in CLUSTER_ACTIONS:
+        return CLUSTER_ACTIONS[name]
+    allowed = sorted(CLUSTER_ACTIONS) + sorted(own)
+    homes = [e for e in cg_env_names() if name in cg_spec(e).cluster_actions]
+    where = f" (it is an env-specific cluster-action of {homes})" if homes else ""
+    raise ValueError(f"unknown cluster_action {name!r} for env {env!r}{where}; known: {allowed}")
 
 
 def cg_env_names() -> list[str]:
