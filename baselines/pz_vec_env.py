@@ -64,6 +64,19 @@ TEAM_REWARDS = ("sum", "mean")
 """How the team reward of an env step is formed from its agents' rewards."""
 
 
+def env_seeds(seeds: list, n_envs: int, n_agents: int) -> list[int | None]:
+    """One reset seed per env from the slots' seeds that SB3's ``VecEnv.seed`` stored (``n_envs * n_agents`` or none).
+
+    ``seed(s)`` stores ``s + k`` for slot ``k``; env ``b`` then gets ``s + b`` (not ``s + b * n_agents``), so the
+    envs' seeds are consecutive as in every other vec env here. Seeds set slot by slot give env ``b`` the seed of
+    its first slot; no seeds give ``None`` (keep the env's generator).
+    """
+    first = seeds[0] if seeds else None
+    if first is not None and seeds == [first + k for k in range(n_envs * n_agents)]:
+        return [first + b for b in range(n_envs)]
+    return list(seeds[::n_agents]) if seeds else [None] * n_envs
+
+
 def action_map(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """Map policy actions in ``[-1, 1]`` (clipped there first) affinely onto ``[low, high]``.
 
@@ -188,13 +201,7 @@ class ParallelAgentVecEnv(AgentVecEnv):
             Observations, shape ``(B * N, obs_dim)`` float32.
         """
         N = self.n_agents
-        seeds = self._seeds
-        first = seeds[0] if seeds else None
-        per_env: list[int | None]
-        if first is not None and seeds == [first + k for k in range(self.num_envs)]:
-            per_env = [first + b for b in range(self.n_envs)]  # seed(s): env b gets s + b, not s + b * N
-        else:
-            per_env = list(seeds[::N]) if seeds else [None] * self.n_envs
+        per_env = env_seeds(self._seeds, self.n_envs, N)
         self.reset_infos = [{} for _ in range(self.num_envs)]
         for b in range(self.n_envs):
             options = self._options[b * N] if self._options else None

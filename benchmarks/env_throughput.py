@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 
+from baselines.spread_batched import import_mpe2_spread
 from cg_envs import aii_v0, hct_v0
 from cg_envs.core.aii_sim import AIISim
 from cg_envs.core.hct_sim import HCTSim
@@ -96,14 +97,8 @@ def main() -> None:
 
     mpe = {}
     try:
-        import importlib
-
         # mpe2 1.1 ships simple_spread_v3; 1.2 renamed it simple_spread_v4 (the same env by default)
-        importlib.import_module("mpe2")  # ImportError: not installed
-        try:
-            spread = importlib.import_module("mpe2.simple_spread_v3")
-        except ModuleNotFoundError:
-            spread = importlib.import_module("mpe2.simple_spread_v4")
+        spread = import_mpe2_spread()  # ImportError: not installed
         version = spread.__name__.rsplit(".", 1)[-1]
         for n in (15, 50):
             rate = time_parallel(spread.parallel_env(N=n, max_cycles=25), args.seconds)

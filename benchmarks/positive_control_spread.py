@@ -3,8 +3,8 @@
 Every raw-action baseline scores 0% on our sparse benchmarks (AII, HCT). This script shows whether the *same
 baseline code* learns a task where IPPO/MAPPO are known to learn: ``baselines.agent_policy.AgentMLPPolicy``
 under ``cg_agent.ppo.DualClipPPO`` with ``dual_clip=None`` (SB3's PPO loss), built by
-``baselines.train.make_baseline_model`` from ``baselines/configs/aii.toml``'s settings, on
-``baselines.pz_vec_env.ParallelAgentVecEnv`` (one slot per agent) under ``baselines.agent_obs.AgentDictObs``.
+``baselines.train.make_baseline_model`` from ``baselines/configs/aii.toml``'s settings, on one slot per agent
+under ``baselines.agent_obs.AgentDictObs``.
 
     python benchmarks/positive_control_spread.py --method ippo --minutes 60 --csv results/positive_control/ippo_s0.csv
     python benchmarks/positive_control_spread.py --method mappo --minutes 60 --csv results/positive_control/mappo_s0.csv
@@ -14,6 +14,17 @@ updates, training episodes, env steps, training minutes (rollouts and updates; e
 mean return of the deterministic policy on ``--eval-episodes`` fixed episodes (episode ``k`` reset with seed
 ``1_000_000 + k``, as every method's evaluation here), in the cited convention below; also the random-policy
 floor (uniform actions in ``[-1, 1]``) on the same episodes and in the same convention.
+
+Training env (``--backend``): mpe2 steps only a few hundred envs per second here (a Python loop over envs,
+agents and agent pairs), so a run to the published range would take hours on it. ``--backend batched`` (the
+default) trains on ``baselines.spread_batched.BatchedSpreadVecEnv``, a numpy re-implementation of exactly this
+env that steps all ``n_envs`` worlds as arrays: the same slots, spaces, infos, ``state()`` and seeding as
+``baselines.pz_vec_env.ParallelAgentVecEnv`` over mpe2, and ``tests/test_spread_batched.py`` steps the two
+side by side (agents overlapping, through the time limit and the auto-reset) and finds observations, rewards
+and episode ends equal (to the last bit where it was written; the test allows 1e-5). ``--backend mpe2`` trains
+on ``ParallelAgentVecEnv`` over mpe2 itself. ``benchmarks/spread_throughput.py`` times both. Either way the
+evaluation (``run_episodes``, ``random_floor``) runs on mpe2's own env through ``ParallelAgentVecEnv``, so
+every figure this script prints is measured on mpe2.
 
 What is cited
 -------------
@@ -73,7 +84,9 @@ N_STEPS = 50  # two whole 25-step episodes per env and update
 CITED_BAND = (-135.0, -120.0)
 """The published IPPO / MAPPO return range on Spread in the cited convention (Papoudakis et al. 2021; see the
 module docstring for what was checked)."""
-COLUMNS = ["method", "seed", "n_envs", "update", "episodes", "env_steps", "minutes", "eval_return",
+BACKENDS = ("batched", "mpe2")
+"""Training envs: ``baselines.spread_batched.BatchedSpreadVecEnv`` or ``ParallelAgentVecEnv`` over mpe2."""
+COLUMNS = ["method", "backend", "seed", "n_envs", "update", "episodes", "env_steps", "minutes", "eval_return",
            "eval_return_std", "train_return", "random_floor"]
 
 
@@ -82,15 +95,11 @@ def spread_factory(n_agents: int = N_AGENTS, local_ratio: float = LOCAL_RATIO,
     """A factory of MPE2 ``simple_spread`` parallel envs (continuous actions) and the module's name.
 
     ``simple_spread_v3`` where mpe2 has it (1.1.x), else ``simple_spread_v4`` (mpe2 >= 1.2, the same env with
-    ``terminate_on_success=False``).
+    ``terminate_on_success=False``): ``baselines.spread_batched.import_mpe2_spread``.
     """
-    import importlib
+    from baselines.spread_batched import import_mpe2_spread
 
-    importlib.import_module("mpe2")  # not a static import: baselines and mypy's check stay free of mpe2
-    try:
-        module = importlib.import_module("mpe2.simple_spread_v3")
-    except ModuleNotFoundError:
-        module = importlib.import_module("mpe2.simple_spread_v4")
+    module = import_mpe2_spread()
     name = module.__name__.rsplit(".", 1)[-1]
 
     def make():
@@ -98,6 +107,30 @@ def spread_factory(n_agents: int = N_AGENTS, local_ratio: float = LOCAL_RATIO,
                                    continuous_actions=True)
 
     return make, name
+
+
+def training_env(backend: str, n_envs: int, factory: Callable[[], Any] | None = None):
+    """The training VecEnv: ``BatchedSpreadVecEnv`` (``"batched"``) or ``ParallelAgentVecEnv`` over mpe2.
+
+    Both have the same slots, spaces, infos and, after the same ``seed``, the same episodes (module docstring).
+
+    Args:
+        backend: ``"batched"`` or ``"mpe2"``.
+        n_envs: envs stepped together (``n_envs * N`` slots).
+        factory: the mpe2 env factory (``"mpe2"`` only; ``spread_factory()``'s when None).
+
+    Raises:
+        ValueError: an unknown backend.
+    """
+    if backend == "batched":
+        from baselines.spread_batched import BatchedSpreadVecEnv
+
+        return BatchedSpreadVecEnv(n_envs=n_envs, n_agents=N_AGENTS, local_ratio=LOCAL_RATIO, max_cycles=MAX_CYCLES)
+    if backend == "mpe2":
+        from baselines.pz_vec_env import ParallelAgentVecEnv
+
+        return ParallelAgentVecEnv(factory if factory is not None else spread_factory()[0], n_envs=n_envs)
+    raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
 
 
 def cited_return(team_return: float | np.ndarray, n_agents: int = N_AGENTS,
@@ -165,6 +198,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--method", choices=["ippo", "mappo"], default="ippo")
     parser.add_argument("--minutes", type=float, default=60.0, help="training budget (rollouts and updates)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--backend", choices=BACKENDS, default="batched",
+                        help="training env: the batched numpy copy of simple_spread (default) or mpe2 itself; "
+                             "evaluation is always on mpe2")
     parser.add_argument("--n-envs", type=int, default=64, help="envs stepped together (x3 agent slots)")
     parser.add_argument("--eval-every", type=int, default=5, help="updates between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=100)
@@ -175,22 +211,23 @@ def main(argv: list[str] | None = None) -> None:
     from stable_baselines3.common.vec_env import VecMonitor
 
     from baselines.agent_obs import AgentDictObs
-    from baselines.pz_vec_env import ParallelAgentVecEnv
     from baselines.train import make_baseline_model
 
     cfg = make_config(args.method, args.seed, args.n_envs)
     torch.set_num_threads(cfg.torch_threads)
     factory, version = spread_factory()
     with_state = args.method == "mappo"
-    venv = ParallelAgentVecEnv(factory, n_envs=args.n_envs)
+    venv = training_env(args.backend, args.n_envs, factory)
     model = make_baseline_model(cfg, VecMonitor(AgentDictObs(venv, with_state=with_state)))
     venv.seed(cfg.seed)
     samples_per_update = venv.num_envs * cfg.ppo.n_steps
 
+    trained_on = "baselines.spread_batched (tested equal to mpe2)" if args.backend == "batched" else "mpe2"
     print(f"{args.method} on mpe2.{version} (N={N_AGENTS}, local_ratio={LOCAL_RATIO}, max_cycles={MAX_CYCLES}, "
-          f"continuous), seed {args.seed}, {args.n_envs} envs; PPO n_steps={cfg.ppo.n_steps}, "
-          f"batch_size={cfg.ppo.batch_size}, lr={cfg.ppo.learning_rate}, epochs={cfg.ppo.n_epochs}, "
-          f"ent_coef={cfg.ppo.ent_coef}, dual_clip={cfg.ppo.dual_clip}, net={cfg.net.hidden}")
+          f"continuous), trained on {trained_on}, evaluated on mpe2; seed {args.seed}, {args.n_envs} envs; "
+          f"PPO n_steps={cfg.ppo.n_steps}, batch_size={cfg.ppo.batch_size}, lr={cfg.ppo.learning_rate}, "
+          f"epochs={cfg.ppo.n_epochs}, ent_coef={cfg.ppo.ent_coef}, dual_clip={cfg.ppo.dual_clip}, "
+          f"net={cfg.net.hidden}")
     floor = random_floor(factory, args.eval_episodes)
     print(f"random-policy floor (cited convention, {args.eval_episodes} episodes): {floor.mean():.1f} "
           f"+- {floor.std():.1f}")
@@ -213,8 +250,8 @@ def main(argv: list[str] | None = None) -> None:
         returns = run_episodes(policy, factory, args.eval_episodes, with_state)
         buffer = [float(info["r"]) for info in model.ep_info_buffer] if model.ep_info_buffer else []
         train = float(cited_return(float(np.mean(buffer)))) if buffer else float("nan")
-        row = dict(method=args.method, seed=args.seed, n_envs=args.n_envs, update=update, episodes=venv.episodes,
-                   env_steps=venv.env_steps, minutes=round(train_seconds / 60, 3),
+        row = dict(method=args.method, backend=args.backend, seed=args.seed, n_envs=args.n_envs, update=update,
+                   episodes=venv.episodes, env_steps=venv.env_steps, minutes=round(train_seconds / 60, 3),
                    eval_return=round(float(returns.mean()), 3), eval_return_std=round(float(returns.std()), 3),
                    train_return=round(train, 3), random_floor=round(float(floor.mean()), 3))
         rows.append(row)
