@@ -63,6 +63,15 @@ GAE 0.95, clip 0.2, no entropy bonus, 64x64 tanh, log-std 0, SB3's loss), change
 it: ``n_steps`` 64 -> 50 (two whole 25-step episodes per env per update, so every update holds the same
 episodes) and ``batch_size`` = a quarter of the rollout (``n_envs * 3 * 50 / 4``; aii.toml's 15,360 is a
 quarter of *its* rollout and exceeds this one). ``n_envs`` defaults to 64, as aii.toml.
+
+Reward scale (``--reward-norm``): Spread's team reward is about -4 to -10 per step, returns near -100 to -250
+in the training reward, so the value loss dwarfs the policy loss and the global gradient-norm clip (0.5) scales
+the policy's gradient down with it; EPyMARL standardises rewards for IPPO and MAPPO (the cited runs). ``returns``
+wraps the training env in SB3's ``VecNormalize(norm_obs=False, norm_reward=True)`` (rewards divided by a running
+std of the discounted return); ``none`` (the default) trains on the raw team reward, as the benchmarks' baselines
+do. Measured on ippo, seed 0 (``results/positive_control/README.md``): raw, -232 -> -191 at 0.96M env steps and
+-184 at 2.88M; normalised, -341 at 0.32M (below random), -236 at 0.96M, -184 at 4.8M: no better, so raw it is. The evaluation and the training-return column are always in the
+cited convention, from raw rewards.
 """
 
 from __future__ import annotations
@@ -86,8 +95,8 @@ CITED_BAND = (-135.0, -120.0)
 module docstring for what was checked)."""
 BACKENDS = ("batched", "mpe2")
 """Training envs: ``baselines.spread_batched.BatchedSpreadVecEnv`` or ``ParallelAgentVecEnv`` over mpe2."""
-COLUMNS = ["method", "backend", "seed", "n_envs", "update", "episodes", "env_steps", "minutes", "eval_return",
-           "eval_return_std", "train_return", "random_floor"]
+COLUMNS = ["method", "backend", "reward_norm", "seed", "n_envs", "update", "episodes", "env_steps", "minutes",
+           "eval_return", "eval_return_std", "train_return", "random_floor"]
 
 
 def spread_factory(n_agents: int = N_AGENTS, local_ratio: float = LOCAL_RATIO,
@@ -204,11 +213,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n-envs", type=int, default=64, help="envs stepped together (x3 agent slots)")
     parser.add_argument("--eval-every", type=int, default=5, help="updates between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--reward-norm", choices=["returns", "none"], default="none",
+                        help="training rewards divided by a running std of the discounted return (SB3's "
+                             "VecNormalize, as EPyMARL standardises rewards for IPPO/MAPPO) or raw (default)")
     parser.add_argument("--csv", default=None, help="write the evaluation table to this CSV file")
     args = parser.parse_args(argv)
 
     import torch
-    from stable_baselines3.common.vec_env import VecMonitor
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
     from baselines.agent_obs import AgentDictObs
     from baselines.train import make_baseline_model
@@ -218,7 +230,10 @@ def main(argv: list[str] | None = None) -> None:
     factory, version = spread_factory()
     with_state = args.method == "mappo"
     venv = training_env(args.backend, args.n_envs, factory)
-    model = make_baseline_model(cfg, VecMonitor(AgentDictObs(venv, with_state=with_state)))
+    train_env: VecEnv = VecMonitor(AgentDictObs(venv, with_state=with_state))  # the monitor sees raw rewards
+    if args.reward_norm == "returns":
+        train_env = VecNormalize(train_env, norm_obs=False, norm_reward=True, gamma=cfg.ppo.gamma)
+    model = make_baseline_model(cfg, train_env)
     venv.seed(cfg.seed)
     samples_per_update = venv.num_envs * cfg.ppo.n_steps
 
@@ -227,7 +242,7 @@ def main(argv: list[str] | None = None) -> None:
           f"continuous), trained on {trained_on}, evaluated on mpe2; seed {args.seed}, {args.n_envs} envs; "
           f"PPO n_steps={cfg.ppo.n_steps}, batch_size={cfg.ppo.batch_size}, lr={cfg.ppo.learning_rate}, "
           f"epochs={cfg.ppo.n_epochs}, ent_coef={cfg.ppo.ent_coef}, dual_clip={cfg.ppo.dual_clip}, "
-          f"net={cfg.net.hidden}")
+          f"net={cfg.net.hidden}, reward normalisation {args.reward_norm}")
     floor = random_floor(factory, args.eval_episodes)
     print(f"random-policy floor (cited convention, {args.eval_episodes} episodes): {floor.mean():.1f} "
           f"+- {floor.std():.1f}")
@@ -250,7 +265,8 @@ def main(argv: list[str] | None = None) -> None:
         returns = run_episodes(policy, factory, args.eval_episodes, with_state)
         buffer = [float(info["r"]) for info in model.ep_info_buffer] if model.ep_info_buffer else []
         train = float(cited_return(float(np.mean(buffer)))) if buffer else float("nan")
-        row = dict(method=args.method, backend=args.backend, seed=args.seed, n_envs=args.n_envs, update=update,
+        row = dict(method=args.method, backend=args.backend, reward_norm=args.reward_norm, seed=args.seed,
+                   n_envs=args.n_envs, update=update,
                    episodes=venv.episodes, env_steps=venv.env_steps, minutes=round(train_seconds / 60, 3),
                    eval_return=round(float(returns.mean()), 3), eval_return_std=round(float(returns.std()), 3),
                    train_return=round(train, 3), random_floor=round(float(floor.mean()), 3))
