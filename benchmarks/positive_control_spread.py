@@ -70,8 +70,8 @@ the policy's gradient down with it; EPyMARL standardises rewards for IPPO and MA
 wraps the training env in SB3's ``VecNormalize(norm_obs=False, norm_reward=True)`` (rewards divided by a running
 std of the discounted return); ``none`` (the default) trains on the raw team reward, as the benchmarks' baselines
 do. Measured on ippo, seed 0 (``results/positive_control/README.md``): raw, -232 -> -191 at 0.96M env steps and
--184 at 2.88M; normalised, -341 at 0.32M (below random), -236 at 0.96M, -184 at 4.8M: no better, so raw it is. The evaluation and the training-return column are always in the
-cited convention, from raw rewards.
+-184 at 2.88M; normalised, -341 at 0.32M (below random), -236 at 0.96M, -184 at 4.8M: no better, so raw it
+is. The evaluation and the training-return column are always in the cited convention, from raw rewards.
 """
 
 from __future__ import annotations
