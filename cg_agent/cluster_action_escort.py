@@ -13,8 +13,9 @@ cargo. ``escort`` takes that decision out of the controller's hands:
 It is the "prior knowledge" example of the Cooperation Graph method's design (a cluster-action is where a
 user injects what they know), off by default and reported in its own rows. After a complete allocation
 nothing is left to decide: the scripted head-start allocation followed by no-ops only wins with it and
-delivers nothing without it (``tests/test_cluster_action_escort.py``). An attached worker's action before its cargo is full changes nothing (a cargo moves only once full), so
-pushing from the moment of attachment is the same as pushing from the moment of filling.
+delivers nothing without it (``tests/test_cluster_action_escort.py``). An attached worker's action
+before its cargo is full changes nothing (a cargo moves only once full), so pushing from the moment of
+attachment is the same as pushing from the moment of filling.
 
 Needs a core with cargos (``attached_to``, ``alive``, ``cargo_pos``, ``dest_pos``): HCT's. The env registry
 makes it available on HCT only (``cg_agent.env_specs.HCT.cluster_actions``).
