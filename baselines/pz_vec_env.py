@@ -77,6 +77,21 @@ def env_seeds(seeds: list, n_envs: int, n_agents: int) -> list[int | None]:
     return list(seeds[::n_agents]) if seeds else [None] * n_envs
 
 
+def slot_actions(raw: np.ndarray, n_envs: int, n_agents: int, act_dim: int) -> np.ndarray:
+    """Check a step's actions (one row per slot, or already ``(B, N, D)``) and return them as ``(B, N, D)``.
+
+    Raises:
+        ValueError: on a wrong shape or a non-real dtype.
+    """
+    B, N, D = n_envs, n_agents, act_dim
+    if raw.shape not in ((B * N, D), (B, N, D)):
+        raise ValueError(f"actions must have shape ({B * N}, {D}) (one row per slot) or ({B}, {N}, {D}), "
+                         f"got {raw.shape}")
+    if not np.issubdtype(raw.dtype, np.number) or np.iscomplexobj(raw):
+        raise ValueError(f"actions must be real numbers, got dtype {raw.dtype}")
+    return raw.reshape(B, N, D)
+
+
 def action_map(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """Map policy actions in ``[-1, 1]`` (clipped there first) affinely onto ``[low, high]``.
 
@@ -228,12 +243,7 @@ class ParallelAgentVecEnv(AgentVecEnv):
         raw = np.asarray(self._actions)
         self._actions = None
         B, N, D = self.n_envs, self.n_agents, self.act_dim
-        if raw.shape not in ((B * N, D), (B, N, D)):
-            raise ValueError(f"actions must have shape ({B * N}, {D}) (one row per slot) or ({B}, {N}, {D}), "
-                             f"got {raw.shape}")
-        if not np.issubdtype(raw.dtype, np.number) or np.iscomplexobj(raw):
-            raise ValueError(f"actions must be real numbers, got dtype {raw.dtype}")
-        raw = raw.reshape(B, N, D)
+        raw = slot_actions(raw, B, N, D)
         alive = self._alive.copy()  # who acts in this step
         if not np.isfinite(raw[alive]).all():
             raise ValueError("actions of live agents must be finite (got NaN or inf)")

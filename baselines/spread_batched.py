@@ -60,7 +60,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
 from baselines.agent_vec_env import AgentVecEnv
-from baselines.pz_vec_env import TEAM_REWARDS, action_map, env_seeds
+from baselines.pz_vec_env import TEAM_REWARDS, action_map, env_seeds, slot_actions
 
 # mpe2's world and scenario constants (``World``, ``Entity``, ``SimpleEnv._set_action``, simple_spread)
 DT = 0.1
@@ -330,14 +330,10 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         if not self._alive.all():
             raise RuntimeError("reset() must be called before step()")
         B, N, D = self.n_envs, self.n_agents, self.act_dim
-        if raw.shape not in ((B * N, D), (B, N, D)):
-            raise ValueError(f"actions must have shape ({B * N}, {D}) (one row per slot) or ({B}, {N}, {D}), "
-                             f"got {raw.shape}")
-        if not np.issubdtype(raw.dtype, np.number) or np.iscomplexobj(raw):
-            raise ValueError(f"actions must be real numbers, got dtype {raw.dtype}")
+        raw = slot_actions(raw, B, N, D)
         if not np.isfinite(raw).all():
             raise ValueError("actions of live agents must be finite (got NaN or inf)")
-        env_actions = action_map(raw.reshape(B, N, D), self._low, self._high)  # what ParallelAgentVecEnv sends
+        env_actions = action_map(raw, self._low, self._high)  # what ParallelAgentVecEnv sends
 
         force = self._forces(env_actions)
         self.agent_pos += self.agent_vel * DT

@@ -17,7 +17,7 @@ delivers nothing without it (``tests/test_cluster_action_escort.py``). An attach
 before its cargo is full changes nothing (a cargo moves only once full), so pushing from the moment of
 attachment is the same as pushing from the moment of filling.
 
-Needs a core with cargos (``attached_to``, ``alive``, ``cargo_pos``, ``dest_pos``): HCT's. The env registry
+Needs a core with cargos (``carrying``, ``attached_to``, ``cargo_to_dest``): HCT's. The env registry
 makes it available on HCT only (``cg_agent.env_specs.HCT.cluster_actions``).
 """
 
@@ -38,17 +38,15 @@ def escort(ctx: ClusterContext) -> np.ndarray:
         ValueError: the core has no cargos (not an HCT core).
     """
     sim: Any = ctx.sim  # an HCT core (checked below); ClusterContext types it as any core
-    needed = ("attached_to", "alive", "cargo_pos", "dest_pos")
+    needed = ("carrying", "attached_to", "cargo_to_dest")
     missing = [name for name in needed if not hasattr(sim, name)]
     if missing:
         raise ValueError(f"cluster_action 'escort' needs a core with cargos (HCT); {type(sim).__name__} lacks "
                          f"{missing}")
     actions = lead_pursuit(ctx)
-    attached_to = np.asarray(sim.attached_to)  # (B, N), -1 while free
-    carrying = np.asarray(sim.alive, dtype=bool) & (attached_to >= 0)
+    carrying = sim.carrying  # (B, N): alive and attached
     if carrying.any():
-        rows = np.arange(attached_to.shape[0])[:, None]
-        cargo = np.maximum(attached_to, 0)
-        to_dest = sim.dest_pos[rows, cargo] - sim.cargo_pos[rows, cargo]
-        actions = np.where(carrying[..., None], unit(to_dest), actions)
+        rows = np.arange(carrying.shape[0])[:, None]
+        heading = unit(sim.cargo_to_dest)  # (B, C, D), once per cargo
+        actions = np.where(carrying[..., None], heading[rows, np.maximum(sim.attached_to, 0)], actions)
     return actions
