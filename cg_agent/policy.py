@@ -221,6 +221,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
             encoders permutation-equivariant over agents, clusters and targets.
         heads: ``"autoregressive"`` (destination conditioned on the sampled source, explicit no-op) or
             ``"independent"`` (four independent categoricals); see the module docstring.
+        noop_bias: initial bias of each half's no-op logit (autoregressive heads only; 0 weighs the no-op as
+            one source at initialisation).
         ortho_init: orthogonal initialisation as in SB3 (gain sqrt(2) for hidden layers, 0.01 for the
             action scores, 1 for the value output).
         use_sde: must be False (passed by SB3's on-policy algorithms; gSDE does not apply to categorical
@@ -231,7 +233,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
 
     Raises:
         ValueError: on a space that does not match the CG observation/action layout, ``n_blocks < 1``,
-            ``width < 1`` or ``use_sde=True``.
+            ``width < 1``, ``use_sde=True`` or a nonzero ``noop_bias`` with independent heads.
     """
 
     action_space: spaces.MultiDiscrete  # what __init__ accepts (_graph_sizes checks it; SB3 types it as any space)
@@ -246,6 +248,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         activation_fn: type[nn.Module] = nn.ReLU,
         token_ids: bool = True,
         heads: str = "autoregressive",
+        noop_bias: float = 0.0,
         ortho_init: bool = True,
         use_sde: bool = False,
         normalize_images: bool = True,
@@ -260,7 +263,10 @@ class CGAttentionPolicy(ActorCriticPolicy):
             raise ValueError(f"n_blocks must be >= 1, got {n_blocks}")
         if heads not in HEADS:
             raise ValueError(f"heads must be one of {list(HEADS)}, got {heads!r}")
+        if float(noop_bias) != 0.0 and heads != "autoregressive":
+            raise ValueError(f"noop_bias={noop_bias} needs heads='autoregressive' (independent heads have no no-op)")
         self.heads = heads
+        self.noop_bias = float(noop_bias)
         (self.n_agents, self.n_clusters, self.n_targets, self.agent_dim, self.target_dim,
          self.cluster_dim) = _graph_sizes(observation_space, action_space)
         self.width = int(width)
@@ -319,6 +325,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
             for layer in score_layers:  # near-uniform initial choices
                 layer.apply(lambda m: self.init_weights(m, gain=0.01))
             self.value_net.apply(lambda m: self.init_weights(m, gain=1.0))
+        if self.heads == "autoregressive":
+            nn.init.constant_(self.noop_scores.bias, self.noop_bias)  # the no-op's start weight (0: one source's)
 
         # torch types Optimizer.__init__ without ``lr`` (its subclasses take it); SB3 ignores the same line
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
@@ -337,7 +345,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
             "features_extractor_kwargs",
         ):
             data.pop(unused, None)
-        data.update(width=self.width, n_blocks=self.n_blocks, token_ids=self.token_ids, heads=self.heads)
+        data.update(width=self.width, n_blocks=self.n_blocks, token_ids=self.token_ids, heads=self.heads,
+                    noop_bias=self.noop_bias)
         return data
 
     # ------------------------------------------------------------------ network

@@ -90,10 +90,20 @@ class PolicyConfig:
     heads: str = "autoregressive"
     """Action heads: "autoregressive" (each half picks the no-op or a source, then the destination given the
     source) or "independent" (four independent categoricals, the first implementation, for A/B runs)."""
+    noop_bias: float = 0.0
+    """Initial bias of each half's explicit no-op logit (autoregressive heads only; an addition of ours, not in
+    the paper). 0: at initialisation the no-op weighs as much as one source (1/7 of the agent half at K=6);
+    log(K) gives it about half. The bias is a trained parameter like any other; only its start moves."""
 
     def __post_init__(self) -> None:
         if self.heads not in ("autoregressive", "independent"):
             raise ValueError(f"policy.heads must be 'autoregressive' or 'independent', got {self.heads!r}")
+        check_real("policy.noop_bias", self.noop_bias, -20.0, 20.0)  # beyond +-20 a choice is never/always made
+        if self.noop_bias != 0 and self.heads != "autoregressive":
+            raise ValueError(
+                f"policy.noop_bias={self.noop_bias} needs policy.heads='autoregressive' (the independent heads have "
+                "no explicit no-op); set it to 0 or switch heads"
+            )
         check_int("policy.width", self.width, 1)
         check_int("policy.n_blocks", self.n_blocks, 1)
         if not isinstance(self.token_ids, bool):

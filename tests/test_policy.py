@@ -299,3 +299,30 @@ def test_autoregressive_save_load_and_bad_heads(tmp_path):
     obs_space, act_space = make_spaces()
     with pytest.raises(ValueError, match="heads"):
         CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, heads="joint")
+
+
+@pytest.mark.parametrize("bias", [1.5, -2.0])
+def test_noop_bias_sets_the_untrained_no_op_weight(bias):
+    """An untrained policy with ``noop_bias=b`` samples the no-op with probability e^b / (e^b + valid sources)
+    in each half; other weights are the same as without the bias (the fill draws no random numbers)."""
+    policy = make_policy("autoregressive", noop_bias=bias)
+    plain = make_policy("autoregressive")
+    obs = random_batch(4000, seed=11)
+    with th.no_grad():
+        actions, _, _ = policy(obs)
+    n_ac = (obs["agent_cluster"].sum(dim=1) > 0).sum(dim=1)
+    n_cd = (obs["cluster_target"].sum(dim=1) > 0).sum(dim=1)
+    w = np.exp(bias)
+    assert abs((actions[:, 0] == actions[:, 1]).float().mean() - (w / (w + n_ac)).mean()) < 0.03
+    assert abs((actions[:, 2] == actions[:, 3]).float().mean() - (w / (w + n_cd)).mean()) < 0.03
+    th.testing.assert_close(policy.noop_scores.bias, th.full((2,), bias))
+    for (name, param), other in zip(policy.named_parameters(), plain.parameters(), strict=True):
+        if name != "noop_scores.bias":
+            assert th.equal(param, other), name
+    assert policy._get_constructor_parameters()["noop_bias"] == bias  # so a saved policy is rebuilt with it
+
+
+def test_noop_bias_needs_autoregressive_heads():
+    obs_space, act_space = make_spaces()
+    with pytest.raises(ValueError, match="noop_bias"):
+        CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, heads="independent", noop_bias=1.0)
