@@ -13,8 +13,10 @@ agent's own observation (the only input of the actor), ``agent`` ``(batch, 1)`` 
 (used only to pick the bank; it is not an input feature), and for MAPPO ``state`` ``(batch, state_dim)`` the
 env's global state (the only input of the critic).
 
-Actions: a diagonal Gaussian over the ``act_dim`` accelerations with a state-independent log-std (SB3's
-default for Box actions), clipped to ``[-1, 1]`` by SB3 before the env sees them. MLPs are ``hidden`` wide
+Actions: for a ``Box`` action space a diagonal Gaussian over the ``act_dim`` accelerations with a
+state-independent log-std (SB3's default for Box actions), clipped to ``[-1, 1]`` by SB3 before the env sees
+them; for a ``Discrete(n)`` space (MPE's discrete moves) a categorical over the ``n`` choices, whose logits are
+the actor's output (no log-std parameter then). MLPs are ``hidden`` wide
 with tanh and SB3's orthogonal initialisation (gain sqrt(2) hidden, 0.01 action mean, 1 value).
 
 Independence (``banked=True``): every weight, bias and log-std is a bank of N slices; a sample of agent ``i``
@@ -34,7 +36,7 @@ from typing import Any, Literal, cast, overload
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.distributions import CategoricalDistribution, DiagGaussianDistribution, Distribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
@@ -109,12 +111,12 @@ class AgentMLPPolicy(ActorCriticPolicy):
 
     Args:
         observation_space: ``Dict`` with ``obs`` and ``agent`` (and ``state`` when ``critic="state"``).
-        action_space: ``Box`` of the accelerations.
+        action_space: ``Box`` of the accelerations, or ``Discrete(n)`` moves.
         lr_schedule: learning-rate schedule.
         hidden: hidden-layer widths of the actor and of the critic.
         banked: one independent parameter set per agent (``ippo_independent``).
         critic: the critic's input, ``"obs"`` (IPPO) or ``"state"`` (MAPPO's centralised critic).
-        log_std_init: initial log standard deviation of the actions.
+        log_std_init: initial log standard deviation of the actions (``Box`` actions only).
         activation_fn: activation class.
         ortho_init: accepted for SB3 compatibility; the layers are always orthogonally initialised.
         use_sde: must be False.
@@ -128,8 +130,8 @@ class AgentMLPPolicy(ActorCriticPolicy):
 
     # what __init__ accepts (it checks both; SB3 types them as any space)
     observation_space: spaces.Dict
-    action_space: spaces.Box
-    action_dist: DiagGaussianDistribution  # set by _build
+    action_space: spaces.Box | spaces.Discrete
+    action_dist: DiagGaussianDistribution | CategoricalDistribution  # set by _build
 
     def __init__(
         self,
@@ -157,8 +159,8 @@ class AgentMLPPolicy(ActorCriticPolicy):
         missing = needed - set(observation_space.spaces)
         if missing:
             raise ValueError(f"observation space lacks key(s) {sorted(missing)}; it has {sorted(observation_space)}")
-        if not isinstance(action_space, spaces.Box):
-            raise ValueError(f"AgentMLPPolicy needs Box actions, got {action_space}")
+        if not isinstance(action_space, spaces.Box | spaces.Discrete):
+            raise ValueError(f"AgentMLPPolicy needs Box or Discrete actions, got {action_space}")
         self.hidden = [int(h) for h in hidden]
         if not self.hidden or min(self.hidden) < 1:
             raise ValueError(f"hidden must be a non-empty list of positive widths, got {hidden!r}")
@@ -175,15 +177,20 @@ class AgentMLPPolicy(ActorCriticPolicy):
 
     def _build(self, lr_schedule: Schedule) -> None:
         n_banks = self.n_agents if self.banked else 1
-        act_dim = int(np.prod(self.action_space.shape))
+        space = self.action_space
+        discrete = isinstance(space, spaces.Discrete)
+        act_dim = int(space.n) if isinstance(space, spaces.Discrete) else int(np.prod(space.shape))
         # the observation keys of AgentDictObs are Boxes (gymnasium types a Dict's item as any space)
         obs_dim = int(cast(spaces.Box, self.observation_space["obs"]).shape[0])
         critic_dim = int(cast(spaces.Box, self.observation_space[self.critic_input]).shape[0])
         self.actor = BankedMLP(n_banks, [obs_dim, *self.hidden, act_dim], 0.01, self.activation_fn)
         self.critic = BankedMLP(n_banks if self.critic_input == "obs" else 1, [critic_dim, *self.hidden, 1], 1.0,
                                 self.activation_fn)
-        self.log_std = nn.Parameter(th.full((n_banks, act_dim), float(self.log_std_init)))
-        self.action_dist = DiagGaussianDistribution(act_dim)
+        if discrete:  # the actor's outputs are the logits
+            self.action_dist = CategoricalDistribution(act_dim)
+        else:
+            self.log_std = nn.Parameter(th.full((n_banks, act_dim), float(self.log_std_init)))
+            self.action_dist = DiagGaussianDistribution(act_dim)
         # torch types Optimizer.__init__ without ``lr`` (its subclasses take it); SB3 ignores the same line
         self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
             self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
@@ -199,20 +206,25 @@ class AgentMLPPolicy(ActorCriticPolicy):
 
     # ------------------------------------------------------------------ forward passes
     @overload
-    def _heads(self, obs: PyTorchObs, value: Literal[True] = ...) -> tuple[DiagGaussianDistribution, th.Tensor]: ...
+    def _heads(self, obs: PyTorchObs, value: Literal[True] = ...) -> tuple[Distribution, th.Tensor]: ...
 
     @overload
-    def _heads(self, obs: PyTorchObs, value: Literal[False]) -> tuple[DiagGaussianDistribution, None]: ...
+    def _heads(self, obs: PyTorchObs, value: Literal[False]) -> tuple[Distribution, None]: ...
 
-    def _heads(self, obs: PyTorchObs, value: bool = True) -> tuple[DiagGaussianDistribution, th.Tensor | None]:
+    def _heads(self, obs: PyTorchObs, value: bool = True) -> tuple[Distribution, th.Tensor | None]:
         obs = cast(dict[str, th.Tensor], obs)  # a Dict observation space (checked in __init__): a dict of tensors
         x = obs["obs"].float()
-        groups, log_std = None, self.log_std[0].expand(x.shape[0], -1)
+        groups, bank = None, None
         if self.banked:
             bank = obs["agent"].reshape(-1).long()
             groups = _Groups(bank, self.n_agents)
-            log_std = self.log_std[bank]
-        dist = self.action_dist.proba_distribution(self.actor(x, groups), log_std)
+        out = self.actor(x, groups)
+        dist: Distribution
+        if isinstance(self.action_dist, CategoricalDistribution):
+            dist = self.action_dist.proba_distribution(out)
+        else:
+            log_std = self.log_std[0].expand(x.shape[0], -1) if bank is None else self.log_std[bank]
+            dist = self.action_dist.proba_distribution(out, log_std)
         if not value:
             return dist, None
         if self.critic_input == "state":
@@ -234,7 +246,7 @@ class AgentMLPPolicy(ActorCriticPolicy):
         dist, values = self._heads(obs)
         return values, dist.log_prob(actions), dist.entropy()
 
-    def get_distribution(self, obs: PyTorchObs) -> DiagGaussianDistribution:
+    def get_distribution(self, obs: PyTorchObs) -> Distribution:
         """The action distribution."""
         return self._heads(obs, value=False)[0]
 

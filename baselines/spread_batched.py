@@ -1,21 +1,26 @@
-"""``BatchedSpreadVecEnv``: MPE2's ``simple_spread`` (continuous actions) for B envs at once, as numpy arrays.
+"""``BatchedSpreadVecEnv``: MPE2's ``simple_spread`` (continuous or discrete actions) for B envs at once, as numpy.
 
 The training env of the positive control (``benchmarks/positive_control_spread.py``): the VecEnv that
 ``baselines.pz_vec_env.ParallelAgentVecEnv`` makes of B copies of ``mpe2.simple_spread_v4.parallel_env(N=N,
 local_ratio=..., max_cycles=..., continuous_actions=True)``, with the same slots, spaces, info conventions,
 ``state()``, ``alive_mask()``, seeding and counters, but with the world of all B envs held as arrays of shape
 ``(B, N, 2)`` and stepped by a handful of vectorised numpy operations instead of a Python loop over envs,
-agents and agent pairs. ``tests/test_spread_batched.py`` steps it against mpe2 (through
-``ParallelAgentVecEnv``) and checks every observation, reward and episode end. Nothing here imports mpe2;
-``import_mpe2_spread`` finds mpe2's module for the callers that want the real env.
+agents and agent pairs. With ``continuous_actions=False`` it is the same env with mpe2's discrete actions
+(``parallel_env(..., continuous_actions=False)``): one integer in ``0 .. 4`` per slot (below); everything but
+the action is unchanged. ``tests/test_spread_batched.py`` steps it against mpe2 (continuous: through
+``ParallelAgentVecEnv``; discrete, which ``ParallelAgentVecEnv`` does not take: through the positive control's
+``MPE2DiscreteEnvs``, mpe2's parallel envs stepped directly in the same slot and info conventions) and checks
+every observation, reward and episode end.
+Nothing here imports mpe2; ``import_mpe2_spread`` finds mpe2's module for the callers that want the real env.
 
 What one env step does (re-derived from mpe2 1.2's ``simple_spread`` scenario, ``_mpe_utils/core.py`` and
 ``_mpe_utils/simple_env.py``; the world computes in float64, observations are float32):
 
 | | |
 |---|---|
-| Action | the slot's ``a`` in ``[-1, 1]^5`` is sent as ``a' = (clip(a, -1, 1) + 1) / 2``, float32 (``action_map``, |
-| | ``[no_action, left, right, down, up]``); force ``u = 5 (a'_2 - a'_1, a'_4 - a'_3)``, differences in float32 |
+| Action | continuous: the slot's ``a`` in ``[-1, 1]^5`` is sent as ``a' = (clip(a, -1, 1) + 1) / 2``, float32 |
+| | (``action_map``; ``[no_action, left, right, down, up]``); force ``u = 5 (a'_2 - a'_1, a'_4 - a'_3)``, the |
+| | differences in float32. Discrete: the slot's integer ``k`` gives ``u = 5 MOVES[k]``, float64 (next table) |
 | Contact | agents ``i != j`` (size 0.15 each, so ``d_min = 0.3``) push each other with ``100 (p_i - p_j) / d * s`` |
 | | where ``d = |p_i - p_j|`` and ``s = 1e-3 log(1 + exp(-(d - d_min) / 1e-3))``; landmarks never collide |
 | Integration | ``p <- p + 0.1 v`` (old velocity), then ``v <- 0.75 v + 0.1 F`` (mass 1, damping 0.25, dt 0.1, no max |
@@ -26,6 +31,25 @@ What one env step does (re-derived from mpe2 1.2's ``simple_spread`` scenario, `
 | | ``obs_dim = 4 + 2 N + 4 (N - 1)`` (18 for N = 3); agents are silent, so the comm. part is always zero |
 | End | truncation after ``max_cycles`` steps (``TimeLimit.truncated=True``); never a termination |
 | Reset | agents then landmarks at ``uniform(-1, 1)`` positions, velocities zero |
+
+Discrete actions (``continuous_actions=False``): per agent mpe2's ``Discrete(5)`` (``SimpleEnv.__init__`` in
+``mpe2._mpe_utils.simple_env``: a movable agent has ``2 * dim_p + 1`` moves; spread's agents are silent, so no
+communication factor), and the VecEnv's slot space is the same ``Discrete(5)``, with no mapping: the slot's
+integer is what mpe2 receives. ``SimpleEnv._execute_world_step`` takes ``action % 5`` as the move, and
+``SimpleEnv._set_action`` sets ``u = 0`` and then ``u[0] = -1`` for 1, ``u[0] = +1`` for 2, ``u[1] = -1`` for 3,
+``u[1] = +1`` for 4, and multiplies by the sensitivity, 5.0 (``agent.accel`` is None in spread); that is
+``MOVES`` below:
+
+| ``k`` | 0 | 1 | 2 | 3 | 4 |
+|---|---|---|---|---|---|
+| move | no-op | left | right | down | up |
+| ``u`` | ``(0, 0)`` | ``(-5, 0)`` | ``(+5, 0)`` | ``(0, -5)`` | ``(0, +5)`` |
+
+(the same forces as the continuous ``a`` that is ``+1`` on the move's component and ``-1`` on the others). mpe2
+(``make_env``'s ``AssertOutOfBoundsWrapper``) asserts the action is in ``Discrete(5)``; here ``step`` raises a
+``ValueError`` on an action that is not a whole number in ``0 .. 4`` (a float array of whole numbers, such as
+SB3's rollout buffer holds, is accepted), and no env steps. Slot actions are ``(B * N,)`` (what SB3 passes for
+a ``Discrete`` space), ``(B * N, 1)`` or ``(B, N)``.
 
 The slot layout and infos are ``ParallelAgentVecEnv``'s (its module docstring): slot ``b * N + i`` is agent
 ``i`` of env ``b``; every step's info holds ``agent_reward`` and ``alive`` (always True: no agent leaves
@@ -40,7 +64,7 @@ generator, seeded ``s + b`` by ``seed(s)`` and the next ``reset()`` (slot-by-slo
 in mpe2's order. So after the same ``seed(s)`` and the same actions, this env and ``ParallelAgentVecEnv`` over
 mpe2 give the same episodes.
 
-Not reproduced: discrete actions, rendering, mpe2's options beyond ``N``, ``local_ratio`` and ``max_cycles``
+Not reproduced: rendering, mpe2's options beyond ``N``, ``local_ratio`` and ``max_cycles``
 (``curriculum``, ``terminate_on_success``, the partial-observability options, ``benchmark_data``: all at
 their defaults here, i.e. off), the AEC interface, and the draws of an *unseeded* env (fresh entropy in both,
 so different numbers; mpe2 also draws one world at construction, which a seeded reset discards). Two agents
@@ -61,6 +85,12 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from baselines.agent_vec_env import AgentVecEnv
 from baselines.pz_vec_env import TEAM_REWARDS, action_map, env_seeds, slot_actions
+
+N_MOVES = 5
+"""mpe2's moves of a movable agent, ``2 * dim_p + 1``: the size of its ``Discrete`` action space."""
+MOVES = np.array([[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
+"""Discrete action ``k``'s force direction (``SimpleEnv._set_action``): no-op, left, right, down, up."""
+MOVE_NAMES = ("no-op", "left", "right", "down", "up")
 
 # mpe2's world and scenario constants (``World``, ``Entity``, ``SimpleEnv._set_action``, simple_spread)
 DT = 0.1
@@ -114,10 +144,12 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         local_ratio: weight ``r`` of the agent's own collision penalty against the shared distance term.
         max_cycles: steps per episode (the time limit).
         team_reward: ``"sum"`` or ``"mean"`` of the agents' rewards of a step (``ParallelAgentVecEnv``'s).
+        continuous_actions: mpe2's ``continuous_actions``: ``Box`` actions (True, the default) or ``Discrete(5)``
+            (False; module docstring).
 
     Raises:
         ValueError: ``n_envs``, ``n_agents`` or ``max_cycles`` not an integer >= 1, ``local_ratio`` outside
-            ``[0, 1]``, or an unknown ``team_reward``.
+            ``[0, 1]``, an unknown ``team_reward``, or a ``continuous_actions`` that is not a bool.
 
     Attributes:
         n_envs: ``B``.
@@ -125,8 +157,12 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         n_landmarks: ``N``.
         possible_agents: ``["agent_0", ..., "agent_{N-1}"]``, mpe2's names, slot order.
         obs_dim: ``4 + 2 N + 4 (N - 1)``.
-        act_dim: 5.
-        env_action_space: mpe2's action space, ``Box(0, 1, (5,), float32)`` (what ``action_map`` maps onto).
+        continuous_actions: the action type.
+        act_dim: the width of one slot's action: 5 (continuous), 1 (discrete: one integer; SB3's
+            ``get_action_dim`` of a ``Discrete``).
+        n_moves: 5, mpe2's moves (``Discrete(5)``; the components of a continuous action).
+        env_action_space: mpe2's action space: ``Box(0, 1, (5,), float32)`` (continuous: what ``action_map`` maps
+            onto) or ``Discrete(5)`` (discrete: the slot's own space too).
         state_space: ``Box(-inf, inf, (N * obs_dim,), float32)``, one row of ``state()``.
         agent_pos: ``(B, N, 2)`` float64 agent positions (read them; change them with ``set_state``).
         agent_vel: ``(B, N, 2)`` float64 agent velocities.
@@ -138,7 +174,7 @@ class BatchedSpreadVecEnv(AgentVecEnv):
     """
 
     def __init__(self, n_envs: int = 8, n_agents: int = 3, local_ratio: float = 0.5, max_cycles: int = 25,
-                 team_reward: str = "sum") -> None:
+                 team_reward: str = "sum", continuous_actions: bool = True) -> None:
         B = _check_int("n_envs", n_envs, 1)
         N = _check_int("n_agents", n_agents, 1)
         self.max_cycles = _check_int("max_cycles", max_cycles, 1)
@@ -147,15 +183,27 @@ class BatchedSpreadVecEnv(AgentVecEnv):
             raise ValueError(f"local_ratio must be a number in [0, 1], got {local_ratio!r}")
         if team_reward not in TEAM_REWARDS:
             raise ValueError(f"team_reward must be one of {TEAM_REWARDS}, got {team_reward!r}")
+        if not isinstance(continuous_actions, bool | np.bool_):
+            raise ValueError(f"continuous_actions must be a bool, got {continuous_actions!r}")
+        self.continuous_actions = bool(continuous_actions)
         self.local_ratio = float(local_ratio)
         self.team_reward = team_reward
         self.n_envs, self.n_agents, self.n_landmarks = B, N, N
         self.possible_agents = [f"agent_{i}" for i in range(N)]
         self.obs_dim = 4 + 2 * self.n_landmarks + 2 * (N - 1) + DIM_C * (N - 1)
-        self.act_dim = 5
-        self.env_action_space = gymnasium.spaces.Box(0.0, 1.0, (self.act_dim,), np.float32)
-        self._low = self.env_action_space.low.astype(np.float32)
-        self._high = self.env_action_space.high.astype(np.float32)
+        self.n_moves = N_MOVES
+        action_space: gymnasium.spaces.Box | gymnasium.spaces.Discrete
+        if self.continuous_actions:
+            self.act_dim = N_MOVES
+            box = gymnasium.spaces.Box(0.0, 1.0, (N_MOVES,), np.float32)
+            self.env_action_space: gymnasium.spaces.Box | gymnasium.spaces.Discrete = box
+            self._low = box.low.astype(np.float32)
+            self._high = box.high.astype(np.float32)
+            action_space = gymnasium.spaces.Box(-1.0, 1.0, (N_MOVES,), np.float32)
+        else:
+            self.act_dim = 1
+            self.env_action_space = gymnasium.spaces.Discrete(N_MOVES)
+            action_space = gymnasium.spaces.Discrete(N_MOVES)
         self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (N * self.obs_dim,), np.float32)
         self.render_mode = None
 
@@ -175,7 +223,7 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         VecEnv.__init__(  # AgentVecEnv.__init__ builds a batched core of our benchmarks: skip it, keep its API
             self, B * N,
             gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32),
-            gymnasium.spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32),
+            action_space,
         )
 
     # ------------------------------------------------------------------------------------------- the world
@@ -200,12 +248,45 @@ class BatchedSpreadVecEnv(AgentVecEnv):
             self._geometry = rel, np.sqrt(sq[..., 0] + sq[..., 1])
         return self._geometry
 
-    def _forces(self, env_actions: np.ndarray) -> np.ndarray:
-        """Total force on every agent, ``(B, N, 2)`` float64, from mpe2's actions ``(B, N, 5)`` float32."""
+    def _action_forces(self, raw: np.ndarray) -> np.ndarray:
+        """Check a step's slot actions and return the agents' action forces ``u``, ``(B, N, 2)`` float64.
+
+        Raises:
+            ValueError: a wrong shape or dtype, a non-finite continuous action, or a discrete action that is not
+                a whole number in ``0 .. 4``.
+        """
+        B, N = self.n_envs, self.n_agents
+        if not self.continuous_actions:
+            return SENSITIVITY * MOVES[self._discrete_actions(raw)]  # mpe2: u = (+-1 or 0) * 5.0, float64
+        actions = slot_actions(raw, B, N, self.act_dim)
+        if not np.isfinite(actions).all():
+            raise ValueError("actions of live agents must be finite (got NaN or inf)")
+        env_actions = action_map(actions, self._low, self._high)  # what ParallelAgentVecEnv sends
         u = np.empty(self.agent_pos.shape)
         u[..., 0] = env_actions[..., 2] - env_actions[..., 1]  # float32 differences, then float64, as mpe2
         u[..., 1] = env_actions[..., 4] - env_actions[..., 3]
         u *= SENSITIVITY
+        return u
+
+    def _discrete_actions(self, raw: np.ndarray) -> np.ndarray:
+        """A step's discrete slot actions as ``(B, N)`` move indices (``intp``), checked."""
+        B, N = self.n_envs, self.n_agents
+        if raw.shape not in ((B * N,), (B * N, 1), (B, N)):
+            raise ValueError(f"discrete actions must have shape ({B * N},) (one integer per slot), ({B * N}, 1) "
+                             f"or ({B}, {N}), got {raw.shape}")
+        if not np.issubdtype(raw.dtype, np.number) or np.iscomplexobj(raw):
+            raise ValueError(f"actions must be real numbers, got dtype {raw.dtype}")
+        flat = raw.reshape(B * N)
+        bad = np.flatnonzero(~np.isin(flat, np.arange(N_MOVES)))  # also NaN, inf and 2.5
+        if bad.size:
+            slot = int(bad[0])
+            moves = ", ".join(f"{k} {name}" for k, name in enumerate(MOVE_NAMES))
+            raise ValueError(f"discrete actions must be integers in 0 .. {N_MOVES - 1} ({moves}), got "
+                             f"{flat[slot].item()!r} in slot {slot}")
+        return flat.astype(np.intp).reshape(B, N)
+
+    def _forces(self, u: np.ndarray) -> np.ndarray:
+        """Total force on every agent, ``(B, N, 2)`` float64, from the action forces ``u`` (``_action_forces``)."""
         if self.n_agents == 1:
             return u
         rel, dist = self._pairs()
@@ -321,7 +402,8 @@ class BatchedSpreadVecEnv(AgentVecEnv):
 
         Raises:
             RuntimeError: without a preceding ``step_async``, or before the first ``reset``.
-            ValueError: on a wrong shape, or a non-real or non-finite action (no env steps).
+            ValueError: on a wrong shape, or a non-real or non-finite action, or (discrete) an action that is
+                not a whole number in ``0 .. 4`` (no env steps).
         """
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
@@ -329,13 +411,8 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         self._actions = None
         if not self._alive.all():
             raise RuntimeError("reset() must be called before step()")
-        B, N, D = self.n_envs, self.n_agents, self.act_dim
-        raw = slot_actions(raw, B, N, D)
-        if not np.isfinite(raw).all():
-            raise ValueError("actions of live agents must be finite (got NaN or inf)")
-        env_actions = action_map(raw, self._low, self._high)  # what ParallelAgentVecEnv sends
-
-        force = self._forces(env_actions)
+        B, N = self.n_envs, self.n_agents
+        force = self._forces(self._action_forces(raw))
         self.agent_pos += self.agent_vel * DT
         self._geometry = None
         self.agent_vel = self.agent_vel * (1 - DAMPING)

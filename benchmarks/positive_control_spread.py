@@ -8,12 +8,24 @@ under ``baselines.agent_obs.AgentDictObs``.
 
     python benchmarks/positive_control_spread.py --method ippo --minutes 60 --csv results/positive_control/ippo_s0.csv
     python benchmarks/positive_control_spread.py --method mappo --minutes 60 --csv results/positive_control/mappo_s0.csv
+    python benchmarks/positive_control_spread.py --method ippo --actions discrete --ent-coef 0.01 --minutes 60
 
 Needs ``pip install mpe2`` (the ``bench`` extra). It prints, then writes to ``--csv``, one row per evaluation:
 updates, training episodes, env steps, training minutes (rollouts and updates; evaluations excluded), and the
 mean return of the deterministic policy on ``--eval-episodes`` fixed episodes (episode ``k`` reset with seed
 ``1_000_000 + k``, as every method's evaluation here), in the cited convention below; also the random-policy
-floor (uniform actions in ``[-1, 1]``) on the same episodes and in the same convention.
+floor (uniform actions in ``[-1, 1]``, or uniform moves with ``--actions discrete``) on the same episodes and in
+the same convention.
+
+Actions (``--actions``): ``continuous`` (the default; mpe2's ``continuous_actions=True``, ``Box`` actions mapped
+from ``[-1, 1]`` as ``ParallelAgentVecEnv`` maps them) or ``discrete`` (``continuous_actions=False``: one of
+mpe2's 5 moves per agent, ``Discrete(5)``, the action type of the cited runs). Discrete actions train on the
+batched backend only (``ParallelAgentVecEnv`` takes ``Box`` actions), and are evaluated on mpe2's own discrete
+env stepped by ``MPE2DiscreteEnvs`` (``ParallelAgentVecEnv``'s slot and info conventions, integer actions passed
+to mpe2 as they are). They need a policy with a categorical head for a ``Discrete`` action space (SB3's
+distribution for it); ``baselines.agent_policy.AgentMLPPolicy`` is Box-only where this was written, and then
+``make_baseline_model`` refuses the env before anything runs. ``--ent-coef`` sets PPO's entropy coefficient
+(default: aii.toml's, 0.0; EPyMARL's IPPO / MAPPO on discrete MPE use 0.01).
 
 Training env (``--backend``): mpe2 steps only a few hundred envs per second here (a Python loop over envs,
 agents and agent pairs), so a run to the published range would take hours on it. ``--backend batched`` (the
@@ -44,18 +56,19 @@ episode is 25 steps (``time_limit=25``); agent ``i``'s scenario reward at a step
 included (so -1 every step from the agent's "collision" with itself); the collaborative world gives every
 agent the sum ``S = sum_i r_i`` of these; EPyMARL sums the agents into the common reward (``N S``) and the
 paper divides by N: the reported return is ``sum_t S_t`` = ``sum_t (N G_t - N - sum_i c_it)``, ``c_it`` the
-number of *other* agents touching agent ``i``. Actions there are discrete (5 moves).
+number of *other* agents touching agent ``i``. Actions there are discrete (5 moves; ``--actions discrete``).
 
 Our measurement: ``mpe2.simple_spread_v3`` (``_v4`` on mpe2 >= 1.2, which renamed it; with
 ``terminate_on_success=False``, the default, the dynamics, rewards and time limit are the same) with
-``N=3, local_ratio=0.5, max_cycles=25, continuous_actions=True``. There agent ``i`` gets
-``0.5 G - 0.5 c_i`` (no self-collision), so the adapter's team reward (the sum over agents) is
-``R = 0.5 (N G - sum_i c_i)`` and the cited per-step reward is exactly ``2 R - N``; the cited episode return is
-``2 * sum_t R_t - 25 N`` (``cited_return``). Training uses ``R`` itself: a positive multiple plus a constant per
-step of fixed-length episodes, which changes no preference between policies. What is not the same: continuous
-actions (the brief's choice; a continuous agent can push both axes at once, so it is not worse off) and
-mpe2's code instead of the 2017 MPE (same physics constants; ``tests/test_pz_vec_env.py`` checks the reward
-identity on mpe2's world). The paper's number is the best evaluation over 40M steps (on-policy methods there
+``N=3, local_ratio=0.5, max_cycles=25, continuous_actions=True`` (``False`` with ``--actions discrete``; the
+rewards are the same). There agent ``i`` gets ``0.5 G - 0.5 c_i`` (no self-collision), so the adapter's team
+reward (the sum over agents) is ``R = 0.5 (N G - sum_i c_i)`` and the cited per-step reward is exactly
+``2 R - N``; the cited episode return is ``2 * sum_t R_t - 25 N`` (``cited_return``). Training uses ``R``
+itself: a positive multiple plus a constant per step of fixed-length episodes, which changes no preference
+between policies. What is not the same: continuous actions by default (the brief's choice; a continuous agent
+can push both axes at once, so it is not worse off; ``--actions discrete`` has the cited 5 moves) and mpe2's
+code instead of the 2017 MPE (same physics constants; ``tests/test_pz_vec_env.py`` checks the reward identity
+on mpe2's world). The paper's number is the best evaluation over 40M steps (on-policy methods there
 ran 40M, EPyMARL issue #9); ours is the deterministic policy's mean at each evaluation of a run.
 
 PPO settings: ``baselines/configs/aii.toml`` ([ppo], [net]: lr 3e-4, 4 epochs, 4 minibatches, gamma 0.99,
@@ -79,7 +92,7 @@ from __future__ import annotations
 import argparse
 import csv
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -95,13 +108,15 @@ CITED_BAND = (-135.0, -120.0)
 module docstring for what was checked)."""
 BACKENDS = ("batched", "mpe2")
 """Training envs: ``baselines.spread_batched.BatchedSpreadVecEnv`` or ``ParallelAgentVecEnv`` over mpe2."""
-COLUMNS = ["method", "backend", "reward_norm", "seed", "n_envs", "update", "episodes", "env_steps", "minutes",
-           "eval_return", "eval_return_std", "train_return", "random_floor"]
+ACTIONS = ("continuous", "discrete")
+"""mpe2's ``continuous_actions=True`` (``Box``) or ``False`` (``Discrete(5)``)."""
+COLUMNS = ["method", "backend", "actions", "reward_norm", "ent_coef", "seed", "n_envs", "update", "episodes",
+           "env_steps", "minutes", "eval_return", "eval_return_std", "train_return", "random_floor"]
 
 
-def spread_factory(n_agents: int = N_AGENTS, local_ratio: float = LOCAL_RATIO,
-                   max_cycles: int = MAX_CYCLES) -> tuple[Callable[[], Any], str]:
-    """A factory of MPE2 ``simple_spread`` parallel envs (continuous actions) and the module's name.
+def spread_factory(n_agents: int = N_AGENTS, local_ratio: float = LOCAL_RATIO, max_cycles: int = MAX_CYCLES,
+                   continuous_actions: bool = True) -> tuple[Callable[[], Any], str]:
+    """A factory of MPE2 ``simple_spread`` parallel envs (continuous actions, or discrete) and the module's name.
 
     ``simple_spread_v3`` where mpe2 has it (1.1.x), else ``simple_spread_v4`` (mpe2 >= 1.2, the same env with
     ``terminate_on_success=False``): ``baselines.spread_batched.import_mpe2_spread``.
@@ -113,12 +128,13 @@ def spread_factory(n_agents: int = N_AGENTS, local_ratio: float = LOCAL_RATIO,
 
     def make():
         return module.parallel_env(N=n_agents, local_ratio=local_ratio, max_cycles=max_cycles,
-                                   continuous_actions=True)
+                                   continuous_actions=continuous_actions)
 
     return make, name
 
 
-def training_env(backend: str, n_envs: int, factory: Callable[[], Any] | None = None):
+def training_env(backend: str, n_envs: int, factory: Callable[[], Any] | None = None,
+                 continuous_actions: bool = True):
     """The training VecEnv: ``BatchedSpreadVecEnv`` (``"batched"``) or ``ParallelAgentVecEnv`` over mpe2.
 
     Both have the same slots, spaces, infos and, after the same ``seed``, the same episodes (module docstring).
@@ -127,19 +143,125 @@ def training_env(backend: str, n_envs: int, factory: Callable[[], Any] | None = 
         backend: ``"batched"`` or ``"mpe2"``.
         n_envs: envs stepped together (``n_envs * N`` slots).
         factory: the mpe2 env factory (``"mpe2"`` only; ``spread_factory()``'s when None).
+        continuous_actions: mpe2's ``continuous_actions`` (``"mpe2"``: True only).
 
     Raises:
-        ValueError: an unknown backend.
+        ValueError: an unknown backend, or discrete actions on ``"mpe2"`` (``ParallelAgentVecEnv`` takes ``Box``
+            actions).
     """
     if backend == "batched":
         from baselines.spread_batched import BatchedSpreadVecEnv
 
-        return BatchedSpreadVecEnv(n_envs=n_envs, n_agents=N_AGENTS, local_ratio=LOCAL_RATIO, max_cycles=MAX_CYCLES)
+        return BatchedSpreadVecEnv(n_envs=n_envs, n_agents=N_AGENTS, local_ratio=LOCAL_RATIO, max_cycles=MAX_CYCLES,
+                                   continuous_actions=continuous_actions)
     if backend == "mpe2":
+        if not continuous_actions:
+            raise ValueError("backend 'mpe2' trains on ParallelAgentVecEnv, which takes Box actions only; train "
+                             "discrete actions on backend 'batched' (evaluation is on mpe2 either way)")
         from baselines.pz_vec_env import ParallelAgentVecEnv
 
         return ParallelAgentVecEnv(factory if factory is not None else spread_factory()[0], n_envs=n_envs)
     raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+
+
+class MPE2DiscreteEnvs:
+    """``n_envs`` of mpe2's discrete ``parallel_env``s stepped together, one integer action per agent slot.
+
+    What ``ParallelAgentVecEnv`` is for ``Box`` actions (which it alone takes), reduced to what ``run_episodes``
+    and the tests use, in its conventions: slot ``b * N + i`` is agent ``possible_agents[i]`` of env ``b``; the
+    reward of a slot is its env's team reward (the sum of the agents'); ``seed(s)`` makes the next ``reset()``
+    reset env ``b`` with ``seed=s+b``, auto-resets use ``reset(seed=None)``; an ending env's slots get
+    ``terminal_observation``, ``terminal_state`` and ``TimeLimit.truncated`` and the next episode's first
+    observation; every info holds ``agent_reward`` and ``alive`` (True: spread's agents never leave early). Each
+    slot's action is passed to mpe2 as it is (mpe2 asserts it lies in ``Discrete(5)``).
+
+    Attributes:
+        envs: the mpe2 envs.
+        n_envs, n_agents, num_envs: ``B``, ``N``, ``B * N``.
+        possible_agents: the agent names, slot order.
+        act_dim: 1 (one integer per slot).
+        n_moves: the size of mpe2's ``Discrete`` action space (5).
+        env_steps, episodes: counters, as ``ParallelAgentVecEnv``'s.
+    """
+
+    def __init__(self, factory: Callable[[], Any], n_envs: int) -> None:
+        self.envs = [factory() for _ in range(n_envs)]
+        self.possible_agents: list[str] = list(self.envs[0].possible_agents)
+        space = self.envs[0].action_space(self.possible_agents[0])
+        if not hasattr(space, "n"):
+            raise ValueError(f"MPE2DiscreteEnvs needs discrete actions, got {space}")
+        self.n_moves = int(space.n)
+        self.n_envs, self.n_agents = n_envs, len(self.possible_agents)
+        self.num_envs = n_envs * self.n_agents
+        self.act_dim = 1
+        self.env_steps = 0
+        self.episodes = 0
+        self._seed: int | None = None
+
+    def _rows(self, obs: dict[str, Any]) -> np.ndarray:
+        return np.stack([np.asarray(obs[a], dtype=np.float32).reshape(-1) for a in self.possible_agents])
+
+    def seed(self, seed: int | None = None) -> None:
+        """Seed the next ``reset()``: env ``b`` with ``seed + b``."""
+        self._seed = seed
+
+    def reset(self) -> np.ndarray:
+        """Reset every env (seeded once after ``seed``); observations ``(B * N, obs_dim)`` float32."""
+        rows = [self._rows(env.reset(seed=None if self._seed is None else self._seed + b)[0])
+                for b, env in enumerate(self.envs)]
+        self._seed = None
+        return np.concatenate(rows)
+
+    def step(self, actions: Sequence[Any] | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        """Step every env with ``actions`` (one per slot, ``(B * N,)`` or ``(B * N, 1)``); auto-reset ended envs.
+
+        Returns:
+            Observations ``(B * N, obs_dim)`` float32, rewards ``(B * N,)`` float32, dones ``(B * N,)`` bool and
+            one info dict per slot.
+        """
+        flat = np.asarray(actions).reshape(self.num_envs)
+        N = self.n_agents
+        obs, rewards, dones = [], np.zeros(self.num_envs, np.float32), np.zeros(self.num_envs, bool)
+        infos: list[dict[str, Any]] = []
+        for b, env in enumerate(self.envs):
+            o, rew, term, trunc, info = env.step({a: flat[b * N + i] for i, a in enumerate(self.possible_agents)})
+            rows = self._rows(o)
+            slot_infos = [dict(info.get(a, {}), agent_reward=float(rew[a]), alive=True) for a in self.possible_agents]
+            rewards[b * N:(b + 1) * N] = float(np.array([float(rew[a]) for a in self.possible_agents]).sum())
+            if all(bool(term[a]) or bool(trunc[a]) for a in self.possible_agents):
+                dones[b * N:(b + 1) * N] = True
+                self.episodes += 1
+                terminal_state = np.asarray(env.state(), dtype=np.float32).reshape(-1)
+                for i, a in enumerate(self.possible_agents):
+                    slot_infos[i].update(terminal_observation=rows[i], terminal_state=terminal_state,
+                                         **{"TimeLimit.truncated": bool(trunc[a]) and not bool(term[a])})
+                rows = self._rows(env.reset(seed=None)[0])
+            obs.append(rows)
+            infos.extend(slot_infos)
+        self.env_steps += self.n_envs
+        return np.concatenate(obs), rewards, dones, infos
+
+    def state(self) -> np.ndarray:
+        """Every env's ``state()``, ``(B, state_dim)`` float32."""
+        return np.stack([np.asarray(env.state(), dtype=np.float32).reshape(-1) for env in self.envs])
+
+    def close(self) -> None:
+        """Close every env."""
+        for env in self.envs:
+            env.close()
+
+
+def eval_env(factory: Callable[[], Any], n_envs: int):
+    """``n_envs`` mpe2 envs of ``factory`` stepped together: ``ParallelAgentVecEnv`` for ``Box`` actions (the
+    continuous env), ``MPE2DiscreteEnvs`` for the discrete one."""
+    from gymnasium import spaces
+
+    from baselines.pz_vec_env import ParallelAgentVecEnv
+
+    probe = factory()
+    discrete = isinstance(probe.action_space(probe.possible_agents[0]), spaces.Discrete)
+    probe.close()
+    return MPE2DiscreteEnvs(factory, n_envs) if discrete else ParallelAgentVecEnv(factory, n_envs=n_envs)
 
 
 def cited_return(team_return: float | np.ndarray, n_agents: int = N_AGENTS,
@@ -151,13 +273,16 @@ def cited_return(team_return: float | np.ndarray, n_agents: int = N_AGENTS,
     return 2.0 * np.asarray(team_return) - n_agents * np.asarray(length)
 
 
-def make_config(method: str, seed: int, n_envs: int):
-    """The baseline config: aii.toml's PPO and network settings with MPE's ``n_steps`` and ``batch_size``."""
+def make_config(method: str, seed: int, n_envs: int, ent_coef: float | None = None):
+    """The baseline config: aii.toml's PPO and network settings with MPE's ``n_steps`` and ``batch_size`` (and
+    ``ppo.ent_coef`` where given; None keeps aii.toml's)."""
     from baselines.config import load_baseline_config
 
     batch = n_envs * N_AGENTS * N_STEPS // 4  # 4 minibatches, as aii.toml
-    return load_baseline_config(method, "aii", overrides=[f"ppo.n_steps={N_STEPS}", f"ppo.batch_size={batch}"],
-                                seed=seed, n_envs=n_envs)
+    overrides = [f"ppo.n_steps={N_STEPS}", f"ppo.batch_size={batch}"]
+    if ent_coef is not None:
+        overrides.append(f"ppo.ent_coef={ent_coef!r}")
+    return load_baseline_config(method, "aii", overrides=overrides, seed=seed, n_envs=n_envs)
 
 
 def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factory: Callable[[], Any],
@@ -165,16 +290,17 @@ def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factor
     """Cited-convention returns of ``episodes`` episodes, episode ``k`` in env ``k`` reset with ``seed + k``.
 
     Args:
-        act: ``act(obs_dict, venv) -> (episodes * N, act_dim)`` actions in ``[-1, 1]``.
-        factory: the env factory.
+        act: ``act(obs_dict, venv) -> (episodes * N, act_dim)`` actions in ``[-1, 1]`` (continuous env), or
+            ``(episodes * N,)`` integer moves (discrete env).
+        factory: the env factory (continuous or discrete actions: ``eval_env``).
         episodes: number of episodes (one env each, stepped together).
         with_state: build the ``state`` key (MAPPO).
         seed: episode ``k`` uses ``seed + k``.
     """
     from baselines.agent_obs import agent_obs_dict
-    from baselines.pz_vec_env import ParallelAgentVecEnv
 
-    venv = ParallelAgentVecEnv(factory, n_envs=episodes)
+    venv = eval_env(factory, episodes)
+    continuous = not isinstance(venv, MPE2DiscreteEnvs)
     venv.seed(seed)
     obs: np.ndarray = venv.reset()
     N = venv.n_agents
@@ -183,7 +309,8 @@ def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factor
     running = np.ones(episodes, dtype=bool)
     while running.any():
         actions = act(agent_obs_dict(obs, venv.state() if with_state else None, N), venv)
-        step_obs, rewards, dones, _ = venv.step(np.asarray(actions, dtype=np.float32))
+        step_obs, rewards, dones, _ = venv.step(np.asarray(actions, dtype=np.float32) if continuous
+                                                else np.asarray(actions))
         obs = np.asarray(step_obs)
         team[running] += rewards[::N][running]
         length[running] += 1
@@ -193,10 +320,13 @@ def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factor
 
 
 def random_floor(factory: Callable[[], Any], episodes: int, seed: int = 0) -> np.ndarray:
-    """Cited-convention returns of uniform random actions in ``[-1, 1]`` on the evaluation episodes."""
+    """Cited-convention returns of uniform random actions in ``[-1, 1]`` (continuous env) or uniform random moves
+    (discrete env) on the evaluation episodes."""
     rng = np.random.default_rng(seed)
 
     def act(obs: dict[str, np.ndarray], venv: Any) -> np.ndarray:
+        if isinstance(venv, MPE2DiscreteEnvs):
+            return rng.integers(0, venv.n_moves, venv.num_envs)
         return rng.uniform(-1.0, 1.0, (venv.num_envs, venv.act_dim)).astype(np.float32)
 
     return run_episodes(act, factory, episodes, with_state=False)
@@ -210,6 +340,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--backend", choices=BACKENDS, default="batched",
                         help="training env: the batched numpy copy of simple_spread (default) or mpe2 itself; "
                              "evaluation is always on mpe2")
+    parser.add_argument("--actions", choices=ACTIONS, default="continuous",
+                        help="mpe2's continuous actions (default) or its 5 discrete moves (batched backend only)")
+    parser.add_argument("--ent-coef", type=float, default=None,
+                        help="PPO's entropy coefficient (default: aii.toml's, 0.0)")
     parser.add_argument("--n-envs", type=int, default=64, help="envs stepped together (x3 agent slots)")
     parser.add_argument("--eval-every", type=int, default=5, help="updates between evaluations")
     parser.add_argument("--eval-episodes", type=int, default=100)
@@ -225,11 +359,12 @@ def main(argv: list[str] | None = None) -> None:
     from baselines.agent_obs import AgentDictObs
     from baselines.train import make_baseline_model
 
-    cfg = make_config(args.method, args.seed, args.n_envs)
+    continuous = args.actions == "continuous"
+    cfg = make_config(args.method, args.seed, args.n_envs, ent_coef=args.ent_coef)
     torch.set_num_threads(cfg.torch_threads)
-    factory, version = spread_factory()
+    factory, version = spread_factory(continuous_actions=continuous)
     with_state = args.method == "mappo"
-    venv = training_env(args.backend, args.n_envs, factory)
+    venv = training_env(args.backend, args.n_envs, factory, continuous_actions=continuous)
     train_env: VecEnv = VecMonitor(AgentDictObs(venv, with_state=with_state))  # the monitor sees raw rewards
     if args.reward_norm == "returns":
         train_env = VecNormalize(train_env, norm_obs=False, norm_reward=True, gamma=cfg.ppo.gamma)
@@ -239,7 +374,7 @@ def main(argv: list[str] | None = None) -> None:
 
     trained_on = "baselines.spread_batched (tested equal to mpe2)" if args.backend == "batched" else "mpe2"
     print(f"{args.method} on mpe2.{version} (N={N_AGENTS}, local_ratio={LOCAL_RATIO}, max_cycles={MAX_CYCLES}, "
-          f"continuous), trained on {trained_on}, evaluated on mpe2; seed {args.seed}, {args.n_envs} envs; "
+          f"{args.actions} actions), trained on {trained_on}, evaluated on mpe2; seed {args.seed}, {args.n_envs} envs; "
           f"PPO n_steps={cfg.ppo.n_steps}, batch_size={cfg.ppo.batch_size}, lr={cfg.ppo.learning_rate}, "
           f"epochs={cfg.ppo.n_epochs}, ent_coef={cfg.ppo.ent_coef}, dual_clip={cfg.ppo.dual_clip}, "
           f"net={cfg.net.hidden}, reward normalisation {args.reward_norm}")
@@ -265,8 +400,8 @@ def main(argv: list[str] | None = None) -> None:
         returns = run_episodes(policy, factory, args.eval_episodes, with_state)
         buffer = [float(info["r"]) for info in model.ep_info_buffer] if model.ep_info_buffer else []
         train = float(cited_return(float(np.mean(buffer)))) if buffer else float("nan")
-        row = dict(method=args.method, backend=args.backend, reward_norm=args.reward_norm, seed=args.seed,
-                   n_envs=args.n_envs, update=update,
+        row = dict(method=args.method, backend=args.backend, actions=args.actions, reward_norm=args.reward_norm,
+                   ent_coef=cfg.ppo.ent_coef, seed=args.seed, n_envs=args.n_envs, update=update,
                    episodes=venv.episodes, env_steps=venv.env_steps, minutes=round(train_seconds / 60, 3),
                    eval_return=round(float(returns.mean()), 3), eval_return_std=round(float(returns.std()), 3),
                    train_return=round(train, 3), random_floor=round(float(floor.mean()), 3))

@@ -272,3 +272,36 @@ def test_cli_evaluate_and_render_a_baseline_run(tmp_path):
     cli("baseline", "scripted_cg", "--env", "aii", "--run-dir", str(cg_floor), "--set", "eval_episodes=2")
     proc = cli("render", str(cg_floor), "--gif", str(tmp_path / "g.gif"), check=False)
     assert proc.returncode == 2 and "cg-agent view --env aii --controller scripted" in proc.stderr
+
+
+@pytest.mark.parametrize("banked", [False, True])
+def test_discrete_actions_are_a_categorical_over_the_actor_logits(banked):
+    """With ``Discrete(n)`` actions (MPE's discrete moves) the actor's outputs are the logits of a categorical,
+    per agent bank when banked, and there is no log-std parameter."""
+    from gymnasium import spaces
+
+    n_agents, obs_dim = 3, 4
+    obs_space = spaces.Dict({"obs": spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32),
+                             "agent": spaces.Box(0, n_agents - 1, (1,), np.float32)})
+    th.manual_seed(0)
+    policy = AgentMLPPolicy(obs_space, spaces.Discrete(5), lambda _: 1e-3, hidden=[8], banked=banked)
+    assert not hasattr(policy, "log_std")
+    with th.no_grad():  # scale the near-zero action layer up so the logits differ between agents
+        for w in policy.actor.weights[-1]:
+            w.normal_(0.0, 1.0)
+    gen = th.Generator().manual_seed(1)
+    obs = {"obs": th.randn(12, obs_dim, generator=gen), "agent": th.arange(12).remainder(n_agents)[:, None].float()}
+    actions, values, log_prob = policy(obs)
+    assert actions.shape == (12,) and values.shape == (12, 1) and ((0 <= actions) & (actions < 5)).all()
+    for i in range(n_agents):
+        rows_i = obs["agent"][:, 0] == i
+        bank = i if banked else 0
+        h = th.tanh(obs["obs"][rows_i] @ policy.actor.weights[0][bank] + policy.actor.biases[0][bank])
+        logits = h @ policy.actor.weights[1][bank] + policy.actor.biases[1][bank]
+        expected = th.log_softmax(logits, dim=-1).gather(1, actions[rows_i, None]).squeeze(1)
+        th.testing.assert_close(log_prob[rows_i], expected)
+        th.testing.assert_close(policy(obs, deterministic=True)[0][rows_i], logits.argmax(dim=-1))
+    _, _, entropy = policy.evaluate_actions(obs, actions)
+    assert entropy.shape == (12,) and (entropy > 0).all()
+    with pytest.raises(ValueError, match="Box or Discrete"):
+        AgentMLPPolicy(obs_space, spaces.MultiDiscrete([2, 2]), lambda _: 1e-3, hidden=[8])

@@ -1,7 +1,9 @@
-"""BatchedSpreadVecEnv: step-by-step equality with MPE2's simple_spread through ParallelAgentVecEnv (agents
-overlapping, through the time limit and the auto-reset; only where mpe2 is installed: CI may not install it),
-and, always: slots and spaces, one step computed by hand, reset ranges, the time limit and auto-reset,
-``state()``, seeding, ``set_state``, bad input, and PPO with the positive control's config on it."""
+"""BatchedSpreadVecEnv: step-by-step equality with MPE2's simple_spread, continuous actions through
+ParallelAgentVecEnv and discrete ones through the positive control's ``MPE2DiscreteEnvs`` (agents overlapping,
+through the time limit and the auto-reset; only where mpe2 is installed: CI may not install it), and, always:
+slots and spaces, one step computed by hand, reset ranges, the time limit and auto-reset, ``state()``, seeding,
+``set_state``, bad input, discrete moves against their continuous equivalents, and PPO with the positive
+control's config on it (and SB3's categorical policy on the discrete env)."""
 
 from __future__ import annotations
 
@@ -15,7 +17,7 @@ import pytest
 
 from baselines.agent_obs import AgentDictObs
 from baselines.pz_vec_env import ParallelAgentVecEnv
-from baselines.spread_batched import SPREAD_MODULES, BatchedSpreadVecEnv, import_mpe2_spread
+from baselines.spread_batched import MOVES, SPREAD_MODULES, BatchedSpreadVecEnv, import_mpe2_spread
 
 ATOL = 1e-5  # observations, rewards, terminal observations and states against mpe2 (float32 values)
 WORLD_ATOL = 1e-9  # positions and velocities against mpe2's world (float64)
@@ -23,6 +25,13 @@ WORLD_ATOL = 1e-9  # positions and velocities against mpe2's world (float64)
 
 def zeros(venv):
     return np.zeros((venv.num_envs, venv.act_dim), np.float32)
+
+
+def one_hot(moves):
+    """The continuous actions that push as discrete ``moves`` do: +1 on the move's component, -1 elsewhere."""
+    actions = -np.ones((len(moves), 5), np.float32)
+    actions[np.arange(len(moves)), moves] = 1.0
+    return actions
 
 
 def far_apart(venv):
@@ -233,6 +242,69 @@ def test_bad_input():
         venv.seed(-1)
 
 
+def test_discrete_slots_and_spaces():
+    venv = BatchedSpreadVecEnv(n_envs=4, continuous_actions=False)
+    assert not venv.continuous_actions and venv.num_envs == 12 and venv.obs_dim == 18
+    assert venv.action_space == venv.env_action_space == gymnasium.spaces.Discrete(5)
+    assert venv.act_dim == 1 and venv.n_moves == 5
+    assert venv.observation_space == BatchedSpreadVecEnv(n_envs=4).observation_space
+    assert venv.state_space == gymnasium.spaces.Box(-np.inf, np.inf, (54,), np.float32)
+    assert BatchedSpreadVecEnv(n_envs=1).continuous_actions  # the default (mpe2's own default is discrete)
+    # mpe2's force u of moves 0..4 (no-op, left, right, down, up): SimpleEnv._set_action, sensitivity 5
+    np.testing.assert_array_equal(MOVES * 5, [[0, 0], [-5, 0], [5, 0], [0, -5], [0, 5]])
+
+
+def test_discrete_moves_equal_their_continuous_actions():
+    """Move ``k`` pushes exactly as the continuous action +1 on component ``k`` and -1 elsewhere (mpe2's forces
+    are the same numbers), so the two envs give the same episodes bit for bit, auto-reset included; the discrete
+    env takes ``(B * N,)``, ``(B * N, 1)`` and ``(B, N)`` slot actions, integer or whole-number floats."""
+    discrete, continuous = BatchedSpreadVecEnv(n_envs=3, continuous_actions=False), BatchedSpreadVecEnv(n_envs=3)
+    discrete.seed(5)
+    continuous.seed(5)
+    np.testing.assert_array_equal(discrete.reset(), continuous.reset())
+    pos = discrete.agent_pos.copy()
+    pos[:, 1] = pos[:, 0] + [0.1, 0.05]  # in contact from the start
+    for venv in (discrete, continuous):
+        venv.set_state(pos, np.zeros((3, 3, 2)), venv.landmark_pos.copy())
+    rng = np.random.default_rng(0)
+    forms = (lambda k: k, lambda k: k.reshape(9, 1).astype(np.float64), lambda k: k.reshape(3, 3).astype(np.int32))
+    for t in range(30):
+        moves = rng.integers(0, 5, 9)
+        out = discrete.step(forms[t % 3](moves))
+        ref = continuous.step(one_hot(moves))
+        for mine, theirs in zip(out[:3], ref[:3], strict=True):
+            np.testing.assert_array_equal(mine, theirs)
+        assert [i["agent_reward"] for i in out[3]] == [i["agent_reward"] for i in ref[3]]
+        np.testing.assert_array_equal(discrete.agent_vel, continuous.agent_vel)
+    assert discrete.episodes == continuous.episodes == 3
+
+
+def test_bad_discrete_input():
+    with pytest.raises(ValueError, match="continuous_actions must be a bool"):
+        BatchedSpreadVecEnv(continuous_actions=1)
+    venv = BatchedSpreadVecEnv(n_envs=2, continuous_actions=False)
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(np.zeros(6, np.int64))
+    obs = venv.reset()
+    allowed = r"integers in 0 \.\. 4 \(0 no-op, 1 left, 2 right, 3 down, 4 up\), got "
+    for value, slot, shown in ((5, 4, "5"), (-1, 0, "-1"), (2.5, 5, "2.5"), (np.nan, 1, "nan"), (np.inf, 3, "inf")):
+        actions = np.zeros(6, np.float64 if isinstance(value, float) else np.int64)
+        actions[slot] = value
+        with pytest.raises(ValueError, match=allowed + shown + f" in slot {slot}"):
+            venv.step(actions)
+    with pytest.raises(ValueError, match=r"shape \(6,\) \(one integer per slot\), \(6, 1\) or \(2, 3\), got \(6, 5"):
+        venv.step(np.zeros((6, 5), np.int64))  # continuous-shaped actions
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros(3, np.int64))
+    for bad in (np.zeros(6, complex), np.full(6, "a"), np.zeros(6, bool)):
+        with pytest.raises(ValueError, match="real numbers"):
+            venv.step(bad)
+    assert venv.env_steps == 0 and not venv.steps.any()
+    np.testing.assert_array_equal(venv.observations().reshape(6, 18), obs)  # nothing changed
+    venv.step(np.arange(6) % 5)  # and it still steps
+    assert venv.env_steps == 2
+
+
 @pytest.mark.usefixtures("one_torch_thread")
 @pytest.mark.parametrize("method", ["ippo", "mappo"])
 def test_ppo_on_the_batched_backend(script, method):
@@ -251,16 +323,58 @@ def test_ppo_on_the_batched_backend(script, method):
         script.training_env("jax", 2)
 
 
+@pytest.mark.usefixtures("one_torch_thread")
+def test_sb3_categorical_ppo_on_discrete_actions(script):
+    """The discrete env under AgentDictObs trains with DualClipPPO and SB3's own Dict-input policy (a
+    categorical distribution for Discrete(5)); the positive control's config and entropy option."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from cg_agent.ppo import DualClipPPO
+
+    venv = script.training_env("batched", 2, continuous_actions=False)
+    assert isinstance(venv, BatchedSpreadVecEnv) and venv.action_space == gymnasium.spaces.Discrete(5)
+    cfg = script.make_config("ippo", seed=0, n_envs=2, ent_coef=0.01)
+    assert cfg.ppo.ent_coef == 0.01 and script.make_config("ippo", seed=0, n_envs=2).ppo.ent_coef == 0.0
+    model = DualClipPPO("MultiInputPolicy", VecMonitor(AgentDictObs(venv)), n_steps=50, batch_size=75, n_epochs=1,
+                        ent_coef=cfg.ppo.ent_coef, dual_clip=None, policy_kwargs=dict(net_arch=[16]), seed=0,
+                        device="cpu")
+    venv.seed(0)
+    model.learn(total_timesteps=300)
+    assert model.num_timesteps == 300 and venv.episodes == 4
+    actions, _ = model.predict(AgentDictObs(venv).reset(), deterministic=True)
+    assert actions.shape == (6,) and set(actions.tolist()) <= set(range(5))
+    with pytest.raises(ValueError, match="Box actions only"):
+        script.training_env("mpe2", 2, continuous_actions=False)
+
+
 # ----------------------------------------------------------------------------------------- against mpe2
-@pytest.fixture(scope="module")
-def mpe2_factory():
-    pytest.importorskip("mpe2")
+def spread_maker(continuous_actions):
     module = import_mpe2_spread()
 
     def make():
-        return module.parallel_env(N=3, local_ratio=0.5, max_cycles=25, continuous_actions=True)
+        return module.parallel_env(N=3, local_ratio=0.5, max_cycles=25, continuous_actions=continuous_actions)
 
     return make
+
+
+@pytest.fixture(scope="module")
+def mpe2_factory():
+    pytest.importorskip("mpe2")
+    return spread_maker(True)
+
+
+@pytest.fixture(scope="module")
+def mpe2_discrete_factory():
+    pytest.importorskip("mpe2")
+    return spread_maker(False)
+
+
+def reference(actions, script, n_envs):
+    """mpe2 as the batched env's reference: ParallelAgentVecEnv (continuous actions) or the positive control's
+    MPE2DiscreteEnvs (discrete: ParallelAgentVecEnv takes Box actions only), n_envs envs."""
+    if actions == "continuous":
+        return ParallelAgentVecEnv(spread_maker(True), n_envs=n_envs)
+    return script.MPE2DiscreteEnvs(spread_maker(False), n_envs)
 
 
 def world_state(venv):
@@ -285,14 +399,31 @@ def test_spaces_match_mpe2(mpe2_factory):
     ref.close()
 
 
+def test_discrete_spaces_match_mpe2(mpe2_discrete_factory, script):
+    env = mpe2_discrete_factory()
+    venv = BatchedSpreadVecEnv(n_envs=2, continuous_actions=False)
+    assert venv.possible_agents == env.possible_agents
+    for agent in env.possible_agents:
+        assert env.action_space(agent) == venv.env_action_space == venv.action_space == gymnasium.spaces.Discrete(5)
+        assert env.observation_space(agent) == venv.observation_space
+    assert env.unwrapped.state_space == venv.state_space
+    ref = script.MPE2DiscreteEnvs(mpe2_discrete_factory, 2)
+    assert (ref.num_envs, ref.n_agents, ref.act_dim, ref.n_moves) == (venv.num_envs, 3, venv.act_dim, venv.n_moves)
+    env.close()
+    ref.close()
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_matches_mpe2_step_by_step(mpe2_factory, seed):
+@pytest.mark.parametrize("actions", ["continuous", "discrete"])
+def test_matches_mpe2_step_by_step(mpe2_factory, script, actions, seed):
     """Each env of the batch against its own mpe2 env: the same seeded reset, then agents placed overlapping
     (and moving) in mpe2's world and copied over, 55 steps of the same random actions (through the time limit
-    and the auto-reset, whose draws must match too), the first 20 driving two agents into each other."""
+    and the auto-reset, whose draws must match too), the first 20 driving two agents into each other.
+    Continuous actions reach beyond ``[-1, 1]``; discrete ones are every one of the 5 moves."""
     B = 3
-    ref = ParallelAgentVecEnv(mpe2_factory, n_envs=B)
-    venv = BatchedSpreadVecEnv(n_envs=B)
+    continuous = actions == "continuous"
+    ref = reference(actions, script, B)
+    venv = BatchedSpreadVecEnv(n_envs=B, continuous_actions=continuous)
     ref.seed(seed)
     venv.seed(seed)
     np.testing.assert_allclose(venv.reset(), ref.reset(), rtol=0, atol=ATOL)
@@ -310,13 +441,21 @@ def test_matches_mpe2_step_by_step(mpe2_factory, seed):
     np.testing.assert_allclose(venv.set_state(*world_state(ref)), obs_ref, rtol=0, atol=ATOL)
 
     colliding_steps = 0  # (env, step) pairs with agents in contact
+    moves_taken = set()
     for t in range(55):
-        actions = rng.uniform(-1.5, 1.5, (B * 3, 5)).astype(np.float32)  # beyond [-1, 1]: clipped by both
-        if t < 20:
-            actions[0::3] = [0, -1, 1, 0, 0]  # agent 0 of every env pushes right, into agent 1
-            actions[1::3] = [0, 1, -1, 0, 0]  # agent 1 pushes left
-        obs, rewards, dones, infos = venv.step(actions)
-        obs_r, rewards_r, dones_r, infos_r = ref.step(actions)
+        if continuous:
+            a = rng.uniform(-1.5, 1.5, (B * 3, 5)).astype(np.float32)  # beyond [-1, 1]: clipped by both
+            if t < 20:
+                a[0::3] = [0, -1, 1, 0, 0]  # agent 0 of every env pushes right, into agent 1
+                a[1::3] = [0, 1, -1, 0, 0]  # agent 1 pushes left
+        else:
+            a = rng.integers(0, 5, B * 3)  # what SB3 passes for a Discrete space: (B * N,) int64
+            if t < 20:
+                a[0::3] = 2  # agent 0 of every env moves right, into agent 1
+                a[1::3] = 1  # agent 1 moves left
+            moves_taken.update(a.tolist())
+        obs, rewards, dones, infos = venv.step(a)
+        obs_r, rewards_r, dones_r, infos_r = ref.step(a)
         np.testing.assert_allclose(obs, obs_r, rtol=0, atol=ATOL, err_msg=f"step {t}")
         np.testing.assert_allclose(rewards, rewards_r, rtol=0, atol=ATOL, err_msg=f"step {t}")
         np.testing.assert_array_equal(dones, dones_r)
@@ -337,5 +476,23 @@ def test_matches_mpe2_step_by_step(mpe2_factory, seed):
         colliding_steps += sum(any(scenario.is_collision(a, o) for a in w.agents for o in w.agents if a is not o)
                                for w in worlds)
     assert colliding_steps >= 5  # the contact forces and collision penalties were exercised
+    assert continuous or moves_taken == set(range(5))
     assert venv.episodes == ref.episodes == 2 * B and venv.env_steps == ref.env_steps == 55 * B
     ref.close()
+
+
+def test_discrete_evaluation_on_mpe2(mpe2_discrete_factory, mpe2_factory, script):
+    """The positive control's evaluation on mpe2's discrete env: the no-op policy scores what the continuous
+    no-op (action 0, mapped to 0.5 on every component: no force) scores on the same episodes; the random floor
+    draws every move."""
+    def still(obs, venv):
+        return np.zeros((venv.num_envs, venv.act_dim), np.float32 if venv.act_dim == 5 else np.int64)
+
+    probe = script.eval_env(mpe2_discrete_factory, 1)
+    assert isinstance(probe, script.MPE2DiscreteEnvs)
+    probe.close()
+    discrete = script.run_episodes(still, mpe2_discrete_factory, episodes=2, with_state=True)
+    continuous = script.run_episodes(still, mpe2_factory, episodes=2, with_state=True)
+    np.testing.assert_allclose(discrete, continuous, rtol=0, atol=1e-4)
+    floor = script.random_floor(mpe2_discrete_factory, episodes=2)
+    assert floor.shape == (2,) and np.isfinite(floor).all() and not np.allclose(floor, discrete)
