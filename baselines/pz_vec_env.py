@@ -2,27 +2,40 @@
 
 The same slot layout and info conventions as ``baselines.agent_vec_env.AgentVecEnv`` (and a subclass of it, so
 ``baselines.agent_obs.AgentDictObs`` wraps it and ``baselines.agent_policy.AgentMLPPolicy`` trains on it
-unchanged), over any ``ParallelEnv`` whose agents share one observation space and one action space. It is the
-vector env of the positive control on MPE2's ``simple_spread`` (``benchmarks/positive_control_spread.py``);
-nothing here imports MPE2 or any other env package: the caller passes a factory.
+unchanged), over any ``ParallelEnv`` whose agents share one observation space (a ``Box``) and one action space
+(a ``Box`` or a ``Discrete``). It is the vector env of the positive control on MPE2's ``simple_spread``
+(``benchmarks/positive_control_spread.py``), continuous or discrete; nothing here imports MPE2 or any other env
+package: the caller passes a factory.
 
 | | |
 |---|---|
 | Slots | ``num_envs = n_envs * N``; slot ``b * N + i`` is agent ``possible_agents[i]`` of env ``b`` |
 | Observation | the agent's own observation, ``Box(-inf, inf, (obs_dim,), float32)`` (the env's 1-D Box, flattened) |
-| Action | ``Box(-1, 1, (act_dim,), float32)`` per slot, mapped affinely onto the env's Box (below) |
+| Action | a Box env: ``Box(-1, 1, (act_dim,), float32)`` per slot, mapped affinely onto the env's Box; a |
+| | ``Discrete(n, start)`` env: ``Discrete(n)`` per slot (``act_dim`` 1), ``k`` sent as ``start + k`` (below) |
 | Reward | the team reward of the slot's env (``team_reward``: sum or mean of its agents' rewards), float32, the same |
 | | for its live slots (0 for an agent that has left the env) |
 | Done | the slot's env ended this step: every agent terminated or truncated, or none is left |
 | ``state()`` | ``(n_envs, state_dim)`` float32: the env's own ``state()`` if it declares a Box ``state_space``, |
 | | else its agents' observations concatenated in ``possible_agents`` order (zeros for an agent that has left) |
 
-Actions: the policy acts in ``[-1, 1]^act_dim`` (as on our benchmarks); the env receives
+Actions (a ``Box`` env): the policy acts in ``[-1, 1]^act_dim`` (as on our benchmarks); the env receives
 ``low + (clip(a, -1, 1) + 1) / 2 * (high - low)``, the affine map of ``[-1, 1]`` onto the env's ``[low, high]``
 (``action_map``). For MPE's continuous ``Box(0, 1, (5,))`` (``[no_action, left, right, down, up]``) that is
 ``(a + 1) / 2``: MPE's force is ``u_x = 5 (a'_2 - a'_1) = 2.5 (a_2 - a_1)``, ``u_y = 2.5 (a_4 - a_3)``, so the
-policy's initial mean action (0) is no force, and each axis still reaches MPE's full ``+-5``. The env's action
-space must be a ``Box`` with finite bounds.
+policy's initial mean action (0) is no force, and each axis still reaches MPE's full ``+-5``. A ``Box`` action
+space must have finite bounds.
+
+Discrete actions: where the agents share a gymnasium ``Discrete(n, start)`` (MPE with
+``continuous_actions=False``: ``Discrete(5)``), a slot's action space is ``Discrete(n)`` and ``act_dim`` is 1
+(SB3's ``get_action_dim`` of a ``Discrete``); the policy's ``k`` in ``0 .. n - 1`` reaches the env as the Python
+int ``start + k`` (just ``k`` for MPE, whose ``start`` is 0; SB3's env checker warns that SB3 does not support a
+non-zero ``start``, hence the shift). A step's actions are ``(B * N,)`` (what SB3 passes for a ``Discrete``
+space), ``(B * N, 1)`` or ``(B, N)``, integers or floats holding whole numbers (SB3's rollout buffer stores them
+as floats). ``discrete_actions`` is the rule: a live agent's action that is not a whole number in ``0 .. n - 1``
+(NaN, inf, 2.5, -1, n), a bool, complex or non-numeric dtype, or a wrong shape raises a ``ValueError`` (naming
+the slot and the range) before any env steps. Other action spaces (``MultiDiscrete``, ``Dict``, ...) are
+refused.
 
 Team reward: ``"sum"`` (default) or ``"mean"`` over the agents' rewards of the step. The sum is MPE's own
 cooperative convention (its original ``MultiAgentEnv`` gives every agent of a collaborative world the sum of
@@ -92,6 +105,50 @@ def slot_actions(raw: np.ndarray, n_envs: int, n_agents: int, act_dim: int) -> n
     return raw.reshape(B, N, D)
 
 
+def discrete_actions(raw: np.ndarray, n_envs: int, n_agents: int, n: int, alive: np.ndarray | None = None,
+                     meaning: str = "") -> np.ndarray:
+    """Check a step's ``Discrete(n)`` slot actions and return them as ``(B, N)`` int64 choices in ``0 .. n - 1``.
+
+    The one rule for discrete slot actions here (``ParallelAgentVecEnv``, ``baselines.spread_batched``): shape
+    ``(B * N,)`` (what SB3 passes for a ``Discrete`` space), ``(B * N, 1)`` or ``(B, N)``; a real numeric dtype
+    other than bool (integers, or floats holding whole numbers, as SB3's rollout buffer stores them); every
+    checked value a whole number in ``0 .. n - 1``.
+
+    Args:
+        raw: the step's actions.
+        n_envs: ``B``.
+        n_agents: ``N``; slot ``b * N + i`` is agent ``i`` of env ``b``.
+        n: the number of choices.
+        alive: ``(B, N)`` bool, the slots whose actions count; the others are not checked (they may hold NaN)
+            and come back as 0. None: every slot counts.
+        meaning: what the choices mean, shown in parentheses after the range in the error message.
+
+    Returns:
+        ``(B, N)`` int64, a fresh array.
+
+    Raises:
+        ValueError: a wrong shape, a bool, complex or non-numeric dtype, or a checked value that is not a whole
+            number in ``0 .. n - 1`` (NaN, inf, 2.5, -1, n), naming the first such slot.
+    """
+    B, N = n_envs, n_agents
+    if raw.shape not in ((B * N,), (B * N, 1), (B, N)):
+        raise ValueError(f"discrete actions must have shape ({B * N},) (one integer per slot), ({B * N}, 1) "
+                         f"or ({B}, {N}), got {raw.shape}")
+    if not np.issubdtype(raw.dtype, np.number) or np.iscomplexobj(raw):
+        raise ValueError(f"discrete actions must be real numbers (integers, or floats holding whole numbers), "
+                         f"got dtype {raw.dtype}")
+    flat = raw.reshape(B * N)
+    checked = np.ones(B * N, bool) if alive is None else np.asarray(alive, dtype=bool).reshape(B * N)
+    bad = np.flatnonzero(checked & ~np.isin(flat, np.arange(n)))  # also NaN, inf and 2.5
+    if bad.size:
+        slot = int(bad[0])
+        b, i = divmod(slot, N)
+        note = f" ({meaning})" if meaning else ""
+        raise ValueError(f"discrete actions must be integers in 0 .. {n - 1}{note}, got {flat[slot].item()!r} in "
+                         f"slot {slot} (agent {i} of env {b})")
+    return np.where(checked, flat, 0).astype(np.int64).reshape(B, N)
+
+
 def action_map(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     """Map policy actions in ``[-1, 1]`` (clipped there first) affinely onto ``[low, high]``.
 
@@ -107,16 +164,14 @@ def action_map(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.nda
     return (low + (a + 1.0) * 0.5 * (high - low)).astype(np.float32)
 
 
-def _common_space(env: Any, agents: list[str], kind: str) -> gymnasium.spaces.Box:
-    """The one ``kind`` ("observation" or "action") space all ``agents`` share, checked to be a Box."""
+def _common_space(env: Any, agents: list[str], kind: str) -> gymnasium.spaces.Space:
+    """The one ``kind`` ("observation" or "action") space all ``agents`` share."""
     spaces = [getattr(env, f"{kind}_space")(a) for a in agents]
     first = spaces[0]
     for agent, space in zip(agents[1:], spaces[1:], strict=True):
         if space != first:
             raise ValueError(f"ParallelAgentVecEnv needs every agent to share one {kind} space: {agents[0]!r} has "
                              f"{first}, {agent!r} has {space}")
-    if not isinstance(first, gymnasium.spaces.Box):
-        raise ValueError(f"ParallelAgentVecEnv needs Box {kind} spaces, got {first}")
     return first
 
 
@@ -131,15 +186,17 @@ class ParallelAgentVecEnv(AgentVecEnv):
 
     Raises:
         ValueError: ``n_envs`` not an integer >= 1, an unknown ``team_reward``, agents whose observation or
-            action spaces differ, a non-Box space, an action Box with an infinite bound, or copies of the env
-            that disagree on their agents.
+            action spaces differ, a non-Box observation space, an action space neither ``Box`` nor
+            ``Discrete``, an action Box with an infinite bound, or copies of the env that disagree on their
+            agents.
 
     Attributes:
         envs: the ``n_envs`` PettingZoo envs.
         n_envs: ``B``.
         n_agents: ``N``, agents per env (``len(possible_agents)``).
         possible_agents: the agent names, slot order.
-        env_action_space: the env's own action space (what ``action_map`` maps onto).
+        act_dim: the width of one slot's action: the env's Box size, or 1 for ``Discrete``.
+        env_action_space: the env's own action space (a Box: what ``action_map`` maps onto; or a ``Discrete``).
         state_space: ``Box(-inf, inf, (state_dim,), float32)``, one row of ``state()``.
         env_steps: env steps taken so far (``n_envs`` per ``step``; one env step moves all N agents).
         episodes: episodes finished so far (over all envs).
@@ -160,15 +217,28 @@ class ParallelAgentVecEnv(AgentVecEnv):
         self.n_envs = n_envs
         self.n_agents = len(self.possible_agents)
         obs_space = _common_space(self.envs[0], self.possible_agents, "observation")
+        if not isinstance(obs_space, gymnasium.spaces.Box):
+            raise ValueError(f"ParallelAgentVecEnv needs Box observation spaces, got {obs_space}")
         act_space = _common_space(self.envs[0], self.possible_agents, "action")
-        if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
-            raise ValueError(f"ParallelAgentVecEnv maps [-1, 1] onto the env's action Box, which needs finite "
-                             f"bounds; got {act_space}")
-        self.env_action_space = act_space
-        self._low = act_space.low.reshape(-1).astype(np.float32)
-        self._high = act_space.high.reshape(-1).astype(np.float32)
+        slot_space: gymnasium.spaces.Box | gymnasium.spaces.Discrete
+        self._discrete: gymnasium.spaces.Discrete | None = None
+        if isinstance(act_space, gymnasium.spaces.Discrete):
+            self._discrete = act_space
+            self.act_dim = 1
+            slot_space = gymnasium.spaces.Discrete(int(act_space.n))
+            self._low = self._high = np.zeros(0, np.float32)
+        elif isinstance(act_space, gymnasium.spaces.Box):
+            if not (np.all(np.isfinite(act_space.low)) and np.all(np.isfinite(act_space.high))):
+                raise ValueError(f"ParallelAgentVecEnv maps [-1, 1] onto the env's action Box, which needs finite "
+                                 f"bounds; got {act_space}")
+            self._low = act_space.low.reshape(-1).astype(np.float32)
+            self._high = act_space.high.reshape(-1).astype(np.float32)
+            self.act_dim = int(np.prod(act_space.shape))
+            slot_space = gymnasium.spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32)
+        else:
+            raise ValueError(f"ParallelAgentVecEnv needs Box or Discrete action spaces, got {act_space}")
+        self.env_action_space: gymnasium.spaces.Box | gymnasium.spaces.Discrete = act_space
         self.obs_dim = int(np.prod(obs_space.shape))
-        self.act_dim = int(np.prod(act_space.shape))
         # the env's own global state where it declares one (MPE does), else the agents' observations
         self._own_state = isinstance(getattr(self.envs[0], "state_space", None), gymnasium.spaces.Box)
         state_dim = (int(np.prod(self.envs[0].state_space.shape)) if self._own_state
@@ -183,7 +253,7 @@ class ParallelAgentVecEnv(AgentVecEnv):
         VecEnv.__init__(  # AgentVecEnv.__init__ builds a batched core: skip it, keep its VecEnv API
             self, n_envs * self.n_agents,
             gymnasium.spaces.Box(-np.inf, np.inf, (self.obs_dim,), np.float32),
-            gymnasium.spaces.Box(-1.0, 1.0, (self.act_dim,), np.float32),
+            slot_space,
         )
 
     # ------------------------------------------------------------------------------------------- helpers
@@ -202,6 +272,29 @@ class ParallelAgentVecEnv(AgentVecEnv):
         if self._own_state:
             return np.asarray(self.envs[b].state(), dtype=np.float32).reshape(-1)
         return self._obs[b].reshape(-1).copy()
+
+    def _env_actions(self, raw: np.ndarray, alive: np.ndarray) -> list[list[Any]]:
+        """Every slot's action as the env receives it, ``[b][i]``, from a step's slot actions (checked).
+
+        A Box env gets ``action_map``'s float32 array in its action shape, a ``Discrete(n, start)`` env the Python
+        int ``start + k``; a slot that is not ``alive`` is not checked and its entry is a placeholder, never sent.
+
+        Raises:
+            ValueError: a wrong shape, a non-real dtype, a non-finite Box action or a discrete action that is not
+                a whole number in ``0 .. n - 1``, of a live agent.
+        """
+        B, N = self.n_envs, self.n_agents
+        if self._discrete is not None:
+            start = int(self._discrete.start)
+            meaning = f"env action {start} + k" if start else ""
+            choices = discrete_actions(raw, B, N, int(self._discrete.n), alive=alive, meaning=meaning)
+            return (choices + start).tolist()
+        actions = slot_actions(raw, B, N, self.act_dim)
+        if not np.isfinite(actions[alive]).all():
+            raise ValueError("actions of live agents must be finite (got NaN or inf)")
+        env_actions = action_map(np.where(alive[..., None], actions, 0.0), self._low, self._high)
+        shape = self.env_action_space.shape
+        return [[env_actions[b, i].reshape(shape) for i in range(N)] for b in range(B)]
 
     def _reset_env(self, b: int, seed: int | None, options: dict | None = None) -> dict[str, Any]:
         obs, infos = self.envs[b].reset(seed=seed, options=options)
@@ -236,27 +329,24 @@ class ParallelAgentVecEnv(AgentVecEnv):
 
         Raises:
             RuntimeError: without a preceding ``step_async``.
-            ValueError: on a wrong shape, or a non-real or non-finite action of a live agent (no env steps).
+            ValueError: on a wrong shape, or a non-real or non-finite action of a live agent, or (``Discrete``) a
+                live agent's action that is not a whole number in ``0 .. n - 1`` (no env steps).
         """
         if self._actions is None:
             raise RuntimeError("step_wait() called without step_async()")
         raw = np.asarray(self._actions)
         self._actions = None
-        B, N, D = self.n_envs, self.n_agents, self.act_dim
-        raw = slot_actions(raw, B, N, D)
+        B, N = self.n_envs, self.n_agents
         alive = self._alive.copy()  # who acts in this step
-        if not np.isfinite(raw[alive]).all():
-            raise ValueError("actions of live agents must be finite (got NaN or inf)")
-        env_actions = action_map(np.where(alive[..., None], raw, 0.0), self._low, self._high)
+        env_actions = self._env_actions(raw, alive)
 
         rewards = np.zeros((B, N), np.float32)
         dones = np.zeros((B, N), bool)
         infos: list[dict[str, Any]] = [{} for _ in range(B * N)]
-        shape = self.env_action_space.shape
         index = {a: i for i, a in enumerate(self.possible_agents)}
         for b, env in enumerate(self.envs):
             acting = [a for i, a in enumerate(self.possible_agents) if alive[b, i]]
-            obs, rew, term, trunc, info = env.step({a: env_actions[b, index[a]].reshape(shape) for a in acting})
+            obs, rew, term, trunc, info = env.step({a: env_actions[b][index[a]] for a in acting})
             agent_rewards = np.array([float(rew.get(a, 0.0)) for a in acting], dtype=np.float64)
             team = 0.0
             if agent_rewards.size:

@@ -7,10 +7,8 @@ local_ratio=..., max_cycles=..., continuous_actions=True)``, with the same slots
 ``(B, N, 2)`` and stepped by a handful of vectorised numpy operations instead of a Python loop over envs,
 agents and agent pairs. With ``continuous_actions=False`` it is the same env with mpe2's discrete actions
 (``parallel_env(..., continuous_actions=False)``): one integer in ``0 .. 4`` per slot (below); everything but
-the action is unchanged. ``tests/test_spread_batched.py`` steps it against mpe2 (continuous: through
-``ParallelAgentVecEnv``; discrete, which ``ParallelAgentVecEnv`` does not take: through the positive control's
-``MPE2DiscreteEnvs``, mpe2's parallel envs stepped directly in the same slot and info conventions) and checks
-every observation, reward and episode end.
+the action is unchanged. ``tests/test_spread_batched.py`` steps it against mpe2 through ``ParallelAgentVecEnv``
+(continuous and discrete actions) and checks every observation, reward and episode end.
 Nothing here imports mpe2; ``import_mpe2_spread`` finds mpe2's module for the callers that want the real env.
 
 What one env step does (re-derived from mpe2 1.2's ``simple_spread`` scenario, ``_mpe_utils/core.py`` and
@@ -46,10 +44,11 @@ integer is what mpe2 receives. ``SimpleEnv._execute_world_step`` takes ``action 
 | ``u`` | ``(0, 0)`` | ``(-5, 0)`` | ``(+5, 0)`` | ``(0, -5)`` | ``(0, +5)`` |
 
 (the same forces as the continuous ``a`` that is ``+1`` on the move's component and ``-1`` on the others). mpe2
-(``make_env``'s ``AssertOutOfBoundsWrapper``) asserts the action is in ``Discrete(5)``; here ``step`` raises a
-``ValueError`` on an action that is not a whole number in ``0 .. 4`` (a float array of whole numbers, such as
-SB3's rollout buffer holds, is accepted), and no env steps. Slot actions are ``(B * N,)`` (what SB3 passes for
-a ``Discrete`` space), ``(B * N, 1)`` or ``(B, N)``.
+(``make_env``'s ``AssertOutOfBoundsWrapper``) asserts the action is in ``Discrete(5)``; here ``step`` checks the
+slot actions by ``ParallelAgentVecEnv``'s rule (``baselines.pz_vec_env.discrete_actions``): ``(B * N,)`` (what
+SB3 passes for a ``Discrete`` space), ``(B * N, 1)`` or ``(B, N)``, integers or floats holding whole numbers
+(such as SB3's rollout buffer holds), and a ``ValueError`` naming the slot, with no env stepped, on an action
+that is not a whole number in ``0 .. 4``.
 
 The slot layout and infos are ``ParallelAgentVecEnv``'s (its module docstring): slot ``b * N + i`` is agent
 ``i`` of env ``b``; every step's info holds ``agent_reward`` and ``alive`` (always True: no agent leaves
@@ -84,13 +83,15 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
 from baselines.agent_vec_env import AgentVecEnv
-from baselines.pz_vec_env import TEAM_REWARDS, action_map, env_seeds, slot_actions
+from baselines.pz_vec_env import TEAM_REWARDS, action_map, discrete_actions, env_seeds, slot_actions
 
 N_MOVES = 5
 """mpe2's moves of a movable agent, ``2 * dim_p + 1``: the size of its ``Discrete`` action space."""
 MOVES = np.array([[0.0, 0.0], [-1.0, 0.0], [1.0, 0.0], [0.0, -1.0], [0.0, 1.0]])
 """Discrete action ``k``'s force direction (``SimpleEnv._set_action``): no-op, left, right, down, up."""
 MOVE_NAMES = ("no-op", "left", "right", "down", "up")
+MOVES_MEANING = ", ".join(f"{k} {name}" for k, name in enumerate(MOVE_NAMES))
+"""The moves as the error message of a bad discrete action lists them: ``0 no-op, 1 left, ..., 4 up``."""
 
 # mpe2's world and scenario constants (``World``, ``Entity``, ``SimpleEnv._set_action``, simple_spread)
 DT = 0.1
@@ -257,7 +258,8 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         """
         B, N = self.n_envs, self.n_agents
         if not self.continuous_actions:
-            return SENSITIVITY * MOVES[self._discrete_actions(raw)]  # mpe2: u = (+-1 or 0) * 5.0, float64
+            moves = discrete_actions(raw, B, N, N_MOVES, meaning=MOVES_MEANING)  # ParallelAgentVecEnv's rule
+            return SENSITIVITY * MOVES[moves]  # mpe2: u = (+-1 or 0) * 5.0, float64
         actions = slot_actions(raw, B, N, self.act_dim)
         if not np.isfinite(actions).all():
             raise ValueError("actions of live agents must be finite (got NaN or inf)")
@@ -267,23 +269,6 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         u[..., 1] = env_actions[..., 4] - env_actions[..., 3]
         u *= SENSITIVITY
         return u
-
-    def _discrete_actions(self, raw: np.ndarray) -> np.ndarray:
-        """A step's discrete slot actions as ``(B, N)`` move indices (``intp``), checked."""
-        B, N = self.n_envs, self.n_agents
-        if raw.shape not in ((B * N,), (B * N, 1), (B, N)):
-            raise ValueError(f"discrete actions must have shape ({B * N},) (one integer per slot), ({B * N}, 1) "
-                             f"or ({B}, {N}), got {raw.shape}")
-        if not np.issubdtype(raw.dtype, np.number) or np.iscomplexobj(raw):
-            raise ValueError(f"actions must be real numbers, got dtype {raw.dtype}")
-        flat = raw.reshape(B * N)
-        bad = np.flatnonzero(~np.isin(flat, np.arange(N_MOVES)))  # also NaN, inf and 2.5
-        if bad.size:
-            slot = int(bad[0])
-            moves = ", ".join(f"{k} {name}" for k, name in enumerate(MOVE_NAMES))
-            raise ValueError(f"discrete actions must be integers in 0 .. {N_MOVES - 1} ({moves}), got "
-                             f"{flat[slot].item()!r} in slot {slot}")
-        return flat.astype(np.intp).reshape(B, N)
 
     def _forces(self, u: np.ndarray) -> np.ndarray:
         """Total force on every agent, ``(B, N, 2)`` float64, from the action forces ``u`` (``_action_forces``)."""

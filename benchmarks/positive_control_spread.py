@@ -19,13 +19,12 @@ the same convention.
 
 Actions (``--actions``): ``continuous`` (the default; mpe2's ``continuous_actions=True``, ``Box`` actions mapped
 from ``[-1, 1]`` as ``ParallelAgentVecEnv`` maps them) or ``discrete`` (``continuous_actions=False``: one of
-mpe2's 5 moves per agent, ``Discrete(5)``, the action type of the cited runs). Discrete actions train on the
-batched backend only (``ParallelAgentVecEnv`` takes ``Box`` actions), and are evaluated on mpe2's own discrete
-env stepped by ``MPE2DiscreteEnvs`` (``ParallelAgentVecEnv``'s slot and info conventions, integer actions passed
-to mpe2 as they are). They need a policy with a categorical head for a ``Discrete`` action space (SB3's
-distribution for it); ``baselines.agent_policy.AgentMLPPolicy`` is Box-only where this was written, and then
-``make_baseline_model`` refuses the env before anything runs. ``--ent-coef`` sets PPO's entropy coefficient
-(default: aii.toml's, 0.0; EPyMARL's IPPO / MAPPO on discrete MPE use 0.01).
+mpe2's 5 moves per agent, ``Discrete(5)``, the action type of the cited runs). Either trains on either backend
+and is evaluated on mpe2 through ``ParallelAgentVecEnv`` (a ``Discrete(5)`` slot for discrete moves: integer
+moves, checked, passed to mpe2 as ints). For ``Discrete`` actions ``baselines.agent_policy.AgentMLPPolicy``
+(which ``make_baseline_model`` builds) has a categorical head, SB3's distribution for that space.
+``--ent-coef`` sets PPO's entropy coefficient (default: aii.toml's, 0.0; EPyMARL's IPPO / MAPPO on discrete
+MPE use 0.01).
 
 Training env (``--backend``): mpe2 steps only a few hundred envs per second here (a Python loop over envs,
 agents and agent pairs), so a run to the published range would take hours on it. ``--backend batched`` (the
@@ -92,7 +91,7 @@ from __future__ import annotations
 import argparse
 import csv
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -142,12 +141,12 @@ def training_env(backend: str, n_envs: int, factory: Callable[[], Any] | None = 
     Args:
         backend: ``"batched"`` or ``"mpe2"``.
         n_envs: envs stepped together (``n_envs * N`` slots).
-        factory: the mpe2 env factory (``"mpe2"`` only; ``spread_factory()``'s when None).
-        continuous_actions: mpe2's ``continuous_actions`` (``"mpe2"``: True only).
+        factory: the mpe2 env factory (``"mpe2"`` only; ``spread_factory(continuous_actions=...)``'s when None).
+        continuous_actions: mpe2's ``continuous_actions``: ``Box`` or ``Discrete(5)`` slot actions.
 
     Raises:
-        ValueError: an unknown backend, or discrete actions on ``"mpe2"`` (``ParallelAgentVecEnv`` takes ``Box``
-            actions).
+        ValueError: an unknown backend, or (``"mpe2"``) a ``factory`` whose action type is not
+            ``continuous_actions``'s.
     """
     if backend == "batched":
         from baselines.spread_batched import BatchedSpreadVecEnv
@@ -155,113 +154,18 @@ def training_env(backend: str, n_envs: int, factory: Callable[[], Any] | None = 
         return BatchedSpreadVecEnv(n_envs=n_envs, n_agents=N_AGENTS, local_ratio=LOCAL_RATIO, max_cycles=MAX_CYCLES,
                                    continuous_actions=continuous_actions)
     if backend == "mpe2":
-        if not continuous_actions:
-            raise ValueError("backend 'mpe2' trains on ParallelAgentVecEnv, which takes Box actions only; train "
-                             "discrete actions on backend 'batched' (evaluation is on mpe2 either way)")
+        from gymnasium import spaces
+
         from baselines.pz_vec_env import ParallelAgentVecEnv
 
-        return ParallelAgentVecEnv(factory if factory is not None else spread_factory()[0], n_envs=n_envs)
+        make = factory if factory is not None else spread_factory(continuous_actions=continuous_actions)[0]
+        venv = ParallelAgentVecEnv(make, n_envs=n_envs)
+        if isinstance(venv.action_space, spaces.Discrete) == continuous_actions:
+            venv.close()
+            raise ValueError(f"continuous_actions={continuous_actions} but the factory's env has "
+                             f"{venv.env_action_space} actions")
+        return venv
     raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-
-
-class MPE2DiscreteEnvs:
-    """``n_envs`` of mpe2's discrete ``parallel_env``s stepped together, one integer action per agent slot.
-
-    What ``ParallelAgentVecEnv`` is for ``Box`` actions (which it alone takes), reduced to what ``run_episodes``
-    and the tests use, in its conventions: slot ``b * N + i`` is agent ``possible_agents[i]`` of env ``b``; the
-    reward of a slot is its env's team reward (the sum of the agents'); ``seed(s)`` makes the next ``reset()``
-    reset env ``b`` with ``seed=s+b``, auto-resets use ``reset(seed=None)``; an ending env's slots get
-    ``terminal_observation``, ``terminal_state`` and ``TimeLimit.truncated`` and the next episode's first
-    observation; every info holds ``agent_reward`` and ``alive`` (True: spread's agents never leave early). Each
-    slot's action is passed to mpe2 as it is (mpe2 asserts it lies in ``Discrete(5)``).
-
-    Attributes:
-        envs: the mpe2 envs.
-        n_envs, n_agents, num_envs: ``B``, ``N``, ``B * N``.
-        possible_agents: the agent names, slot order.
-        act_dim: 1 (one integer per slot).
-        n_moves: the size of mpe2's ``Discrete`` action space (5).
-        env_steps, episodes: counters, as ``ParallelAgentVecEnv``'s.
-    """
-
-    def __init__(self, factory: Callable[[], Any], n_envs: int) -> None:
-        self.envs = [factory() for _ in range(n_envs)]
-        self.possible_agents: list[str] = list(self.envs[0].possible_agents)
-        space = self.envs[0].action_space(self.possible_agents[0])
-        if not hasattr(space, "n"):
-            raise ValueError(f"MPE2DiscreteEnvs needs discrete actions, got {space}")
-        self.n_moves = int(space.n)
-        self.n_envs, self.n_agents = n_envs, len(self.possible_agents)
-        self.num_envs = n_envs * self.n_agents
-        self.act_dim = 1
-        self.env_steps = 0
-        self.episodes = 0
-        self._seed: int | None = None
-
-    def _rows(self, obs: dict[str, Any]) -> np.ndarray:
-        return np.stack([np.asarray(obs[a], dtype=np.float32).reshape(-1) for a in self.possible_agents])
-
-    def seed(self, seed: int | None = None) -> None:
-        """Seed the next ``reset()``: env ``b`` with ``seed + b``."""
-        self._seed = seed
-
-    def reset(self) -> np.ndarray:
-        """Reset every env (seeded once after ``seed``); observations ``(B * N, obs_dim)`` float32."""
-        rows = [self._rows(env.reset(seed=None if self._seed is None else self._seed + b)[0])
-                for b, env in enumerate(self.envs)]
-        self._seed = None
-        return np.concatenate(rows)
-
-    def step(self, actions: Sequence[Any] | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-        """Step every env with ``actions`` (one per slot, ``(B * N,)`` or ``(B * N, 1)``); auto-reset ended envs.
-
-        Returns:
-            Observations ``(B * N, obs_dim)`` float32, rewards ``(B * N,)`` float32, dones ``(B * N,)`` bool and
-            one info dict per slot.
-        """
-        flat = np.asarray(actions).reshape(self.num_envs)
-        N = self.n_agents
-        obs, rewards, dones = [], np.zeros(self.num_envs, np.float32), np.zeros(self.num_envs, bool)
-        infos: list[dict[str, Any]] = []
-        for b, env in enumerate(self.envs):
-            o, rew, term, trunc, info = env.step({a: flat[b * N + i] for i, a in enumerate(self.possible_agents)})
-            rows = self._rows(o)
-            slot_infos = [dict(info.get(a, {}), agent_reward=float(rew[a]), alive=True) for a in self.possible_agents]
-            rewards[b * N:(b + 1) * N] = float(np.array([float(rew[a]) for a in self.possible_agents]).sum())
-            if all(bool(term[a]) or bool(trunc[a]) for a in self.possible_agents):
-                dones[b * N:(b + 1) * N] = True
-                self.episodes += 1
-                terminal_state = np.asarray(env.state(), dtype=np.float32).reshape(-1)
-                for i, a in enumerate(self.possible_agents):
-                    slot_infos[i].update(terminal_observation=rows[i], terminal_state=terminal_state,
-                                         **{"TimeLimit.truncated": bool(trunc[a]) and not bool(term[a])})
-                rows = self._rows(env.reset(seed=None)[0])
-            obs.append(rows)
-            infos.extend(slot_infos)
-        self.env_steps += self.n_envs
-        return np.concatenate(obs), rewards, dones, infos
-
-    def state(self) -> np.ndarray:
-        """Every env's ``state()``, ``(B, state_dim)`` float32."""
-        return np.stack([np.asarray(env.state(), dtype=np.float32).reshape(-1) for env in self.envs])
-
-    def close(self) -> None:
-        """Close every env."""
-        for env in self.envs:
-            env.close()
-
-
-def eval_env(factory: Callable[[], Any], n_envs: int):
-    """``n_envs`` mpe2 envs of ``factory`` stepped together: ``ParallelAgentVecEnv`` for ``Box`` actions (the
-    continuous env), ``MPE2DiscreteEnvs`` for the discrete one."""
-    from gymnasium import spaces
-
-    from baselines.pz_vec_env import ParallelAgentVecEnv
-
-    probe = factory()
-    discrete = isinstance(probe.action_space(probe.possible_agents[0]), spaces.Discrete)
-    probe.close()
-    return MPE2DiscreteEnvs(factory, n_envs) if discrete else ParallelAgentVecEnv(factory, n_envs=n_envs)
 
 
 def cited_return(team_return: float | np.ndarray, n_agents: int = N_AGENTS,
@@ -291,16 +195,16 @@ def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factor
 
     Args:
         act: ``act(obs_dict, venv) -> (episodes * N, act_dim)`` actions in ``[-1, 1]`` (continuous env), or
-            ``(episodes * N,)`` integer moves (discrete env).
-        factory: the env factory (continuous or discrete actions: ``eval_env``).
+            ``(episodes * N,)`` integer moves (discrete env), for the ``ParallelAgentVecEnv`` ``venv``.
+        factory: the env factory (continuous or discrete actions).
         episodes: number of episodes (one env each, stepped together).
         with_state: build the ``state`` key (MAPPO).
         seed: episode ``k`` uses ``seed + k``.
     """
     from baselines.agent_obs import agent_obs_dict
+    from baselines.pz_vec_env import ParallelAgentVecEnv
 
-    venv = eval_env(factory, episodes)
-    continuous = not isinstance(venv, MPE2DiscreteEnvs)
+    venv = ParallelAgentVecEnv(factory, n_envs=episodes)
     venv.seed(seed)
     obs: np.ndarray = venv.reset()
     N = venv.n_agents
@@ -309,8 +213,7 @@ def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factor
     running = np.ones(episodes, dtype=bool)
     while running.any():
         actions = act(agent_obs_dict(obs, venv.state() if with_state else None, N), venv)
-        step_obs, rewards, dones, _ = venv.step(np.asarray(actions, dtype=np.float32) if continuous
-                                                else np.asarray(actions))
+        step_obs, rewards, dones, _ = venv.step(np.asarray(actions))
         obs = np.asarray(step_obs)
         team[running] += rewards[::N][running]
         length[running] += 1
@@ -322,11 +225,13 @@ def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factor
 def random_floor(factory: Callable[[], Any], episodes: int, seed: int = 0) -> np.ndarray:
     """Cited-convention returns of uniform random actions in ``[-1, 1]`` (continuous env) or uniform random moves
     (discrete env) on the evaluation episodes."""
+    from gymnasium import spaces
+
     rng = np.random.default_rng(seed)
 
     def act(obs: dict[str, np.ndarray], venv: Any) -> np.ndarray:
-        if isinstance(venv, MPE2DiscreteEnvs):
-            return rng.integers(0, venv.n_moves, venv.num_envs)
+        if isinstance(venv.action_space, spaces.Discrete):
+            return rng.integers(0, venv.action_space.n, venv.num_envs)
         return rng.uniform(-1.0, 1.0, (venv.num_envs, venv.act_dim)).astype(np.float32)
 
     return run_episodes(act, factory, episodes, with_state=False)
@@ -341,7 +246,7 @@ def main(argv: list[str] | None = None) -> None:
                         help="training env: the batched numpy copy of simple_spread (default) or mpe2 itself; "
                              "evaluation is always on mpe2")
     parser.add_argument("--actions", choices=ACTIONS, default="continuous",
-                        help="mpe2's continuous actions (default) or its 5 discrete moves (batched backend only)")
+                        help="mpe2's continuous actions (default) or its 5 discrete moves")
     parser.add_argument("--ent-coef", type=float, default=None,
                         help="PPO's entropy coefficient (default: aii.toml's, 0.0)")
     parser.add_argument("--n-envs", type=int, default=64, help="envs stepped together (x3 agent slots)")

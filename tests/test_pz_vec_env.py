@@ -1,10 +1,13 @@
-"""ParallelAgentVecEnv: slot layout, team reward, auto-reset, truncation, seeding, the action map, bad input,
-agents that leave early, and SB3 PPO with the baselines' policy, on a tiny hand-written ParallelEnv (always)
-and on MPE2's simple_spread (only where mpe2 is installed: CI may not install it)."""
+"""ParallelAgentVecEnv: slot layout, team reward, auto-reset, truncation, seeding, the action map, discrete
+actions (the shift by ``start``, the accepted forms, bad ones), bad input, agents that leave early, and SB3 PPO
+with the baselines' policy, on a tiny hand-written ParallelEnv (always) and on MPE2's simple_spread, continuous
+and discrete (the latter step by step against ``BatchedSpreadVecEnv``; only where mpe2 is installed: CI may not
+install it)."""
 
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import gymnasium
@@ -14,6 +17,7 @@ from pettingzoo import ParallelEnv
 
 from baselines.agent_obs import AgentDictObs
 from baselines.pz_vec_env import ParallelAgentVecEnv, action_map
+from baselines.spread_batched import BatchedSpreadVecEnv
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -26,7 +30,7 @@ class TinyEnv(ParallelEnv):
 
     Episodes last ``length`` steps and end by truncation; with ``leave_at``, agent_2 terminates at that step
     (and leaves the env) while the others go on; with ``terminate``, the episode ends by termination instead.
-    ``received`` logs the actions of every step.
+    ``received`` logs the actions of every step (as arrays), ``sent`` as they were passed.
     """
 
     metadata = {"name": "tiny_v0"}
@@ -50,6 +54,7 @@ class TinyEnv(ParallelEnv):
             self.state_space = gymnasium.spaces.Box(-np.inf, np.inf, (2,), np.float32)
         self.rng = np.random.default_rng()
         self.received: list[dict] = []
+        self.sent: list[dict] = []
 
     def observation_space(self, agent):
         return self._obs_spaces[agent]
@@ -74,6 +79,7 @@ class TinyEnv(ParallelEnv):
     def step(self, actions):
         assert set(actions) == set(self.agents), (actions, self.agents)
         self.received.append({a: np.array(v) for a, v in actions.items()})
+        self.sent.append(dict(actions))
         self.t += 1
         self.draw = float(self.rng.random())
         rewards = {a: float(int(a[-1]) + 1) for a in self.agents}
@@ -204,8 +210,10 @@ def test_agents_must_share_spaces():
 
 
 def test_bad_spaces_and_arguments():
-    with pytest.raises(ValueError, match="Box action spaces"):
-        ParallelAgentVecEnv(_all_discrete, n_envs=1)
+    with pytest.raises(ValueError, match="Box or Discrete action spaces, got MultiDiscrete"):
+        ParallelAgentVecEnv(_multi_discrete, n_envs=1)
+    with pytest.raises(ValueError, match="Box observation spaces, got Discrete"):
+        ParallelAgentVecEnv(_discrete_obs, n_envs=1)
     with pytest.raises(ValueError, match="finite bounds"):
         ParallelAgentVecEnv(_unbounded, n_envs=1)
     with pytest.raises(ValueError, match="n_envs"):
@@ -214,9 +222,15 @@ def test_bad_spaces_and_arguments():
         ParallelAgentVecEnv(lambda: TinyEnv(), n_envs=1, team_reward="max")
 
 
-def _all_discrete():
+def _multi_discrete():
     env = TinyEnv()
-    env._act_spaces = {a: gymnasium.spaces.Discrete(5) for a in env.possible_agents}
+    env._act_spaces = {a: gymnasium.spaces.MultiDiscrete([3, 3]) for a in env.possible_agents}
+    return env
+
+
+def _discrete_obs():
+    env = TinyEnv()
+    env._obs_spaces = {a: gymnasium.spaces.Discrete(5) for a in env.possible_agents}
     return env
 
 
@@ -258,12 +272,81 @@ def test_agent_that_leaves_early():
     assert venv.alive_mask().all()  # the next episode has all three
 
 
-@pytest.mark.parametrize("critic", ["obs", "state"])
-def test_ppo_learns_on_the_tiny_env(critic):
+def discrete_tiny(n_envs=2, n=4, start=-1, **kwargs):
+    """``tiny`` with every agent's action space ``Discrete(n, start)``."""
+    def make():
+        env = TinyEnv(**kwargs)
+        env._act_spaces = {a: gymnasium.spaces.Discrete(n, start=start) for a in env.possible_agents}
+        return env
+
+    return ParallelAgentVecEnv(make, n_envs=n_envs)
+
+
+def test_discrete_actions_are_shifted_by_start():
+    """``Discrete(4, start=-1)`` agents: ``Discrete(4)`` slots (act_dim 1, as SB3's get_action_dim); slot action
+    ``k`` reaches the env as the Python int ``k - 1``, from ``(B*N,)``, ``(B*N, 1)`` or ``(B, N)`` actions,
+    integers or whole-number floats."""
+    from stable_baselines3.common.preprocessing import get_action_dim
+
+    venv = discrete_tiny()
+    assert venv.action_space == gymnasium.spaces.Discrete(4) and venv.action_space.start == 0
+    assert venv.act_dim == get_action_dim(venv.action_space) == 1
+    assert venv.env_action_space == gymnasium.spaces.Discrete(4, start=-1)
+    venv.reset()
+    k = np.array([0, 1, 2, 3, 3, 0])
+    for form in (k, k.reshape(6, 1).astype(np.float32), k.reshape(2, 3).astype(np.uint8)):
+        venv.step(form)
+        for b in range(2):
+            sent = venv.envs[b].sent[-1]
+            assert sent == {f"agent_{i}": int(k[3 * b + i]) - 1 for i in range(3)}
+            assert {type(v) for v in sent.values()} == {int}
+    assert venv.env_steps == 6
+    mpe_like = discrete_tiny(n_envs=1, n=5, start=0)
+    mpe_like.reset()
+    mpe_like.step(np.array([4, 0, 2]))
+    assert mpe_like.envs[0].sent[-1] == {"agent_0": 4, "agent_1": 0, "agent_2": 2}
+
+
+def test_bad_discrete_actions_step_no_env():
+    venv = discrete_tiny()
+    obs = venv.reset()
+    allowed = r"integers in 0 \.\. 3 \(env action -1 \+ k\), got "
+    for value, slot, shown in ((4, 4, "4"), (-1, 0, "-1"), (1.5, 5, "1.5"), (np.nan, 1, "nan"), (-np.inf, 3, "-inf"),
+                               (1e20, 2, "1e+20")):
+        actions = np.zeros(6, np.float64 if isinstance(value, float) else np.int64)
+        actions[slot] = value
+        b, i = divmod(slot, 3)
+        with pytest.raises(ValueError, match=allowed + re.escape(shown) + rf" in slot {slot} \(agent {i} of env {b}\)"):
+            venv.step(actions)
+    for bad in (np.zeros(6, complex), np.zeros(6, bool), np.full(6, "1"), np.array([0, 1, 2, 3, None, 0])):
+        with pytest.raises(ValueError, match="real numbers"):
+            venv.step(bad)
+    for shape in ((6, 4), (3,), (2, 3, 1)):
+        with pytest.raises(ValueError, match=r"shape \(6,\) \(one integer per slot\), \(6, 1\) or \(2, 3\)"):
+            venv.step(np.zeros(shape, np.int64))
+    assert venv.env_steps == 0 and all(not env.received and env.t == 0 for env in venv.envs)
+    obs_after, *_ = venv.step(np.zeros(6, np.int64))  # and it still steps: one step from the reset
+    np.testing.assert_array_equal(obs_after[:, 2], obs[:, 2] + 1)
+
+
+def test_discrete_action_of_an_agent_that_has_left_is_ignored():
+    venv = discrete_tiny(n_envs=1, length=4, leave_at=1)
+    venv.reset()
+    venv.step(np.array([0, 1, 2]))  # agent_2 leaves in this step
+    assert venv.alive_mask().tolist() == [True, True, False]
+    for ignored in (np.nan, 99.0, -3.0):
+        venv.step(np.array([3.0, 2.0, ignored]))
+        assert venv.envs[0].sent[-1] == {"agent_0": 2, "agent_1": 1}
+    with pytest.raises(ValueError, match=r"got 99 in slot 1 \(agent 1 of env 0\)"):
+        venv.step(np.array([0, 99, 0]))  # a live agent's is checked
+
+
+@pytest.mark.parametrize("critic, discrete", [("obs", False), ("state", False), ("state", True)])
+def test_ppo_learns_on_the_tiny_env(critic, discrete):
     from baselines.agent_policy import AgentMLPPolicy
     from cg_agent.ppo import DualClipPPO
 
-    venv = ParallelAgentVecEnv(lambda: TinyEnv(length=5), n_envs=4)
+    venv = discrete_tiny(n_envs=4, length=5) if discrete else ParallelAgentVecEnv(lambda: TinyEnv(length=5), n_envs=4)
     model = DualClipPPO(AgentMLPPolicy, AgentDictObs(venv, with_state=critic == "state"), n_steps=16,
                         batch_size=48, n_epochs=1, dual_clip=None, policy_kwargs=dict(hidden=[16], critic=critic),
                         seed=0, device="cpu")
@@ -349,3 +432,57 @@ def test_spread_ppo_with_the_baseline_config(spread, method):
 
     returns = spread.run_episodes(policy, factory, episodes=2, with_state=method == "mappo")
     assert returns.shape == (2,) and np.isfinite(returns).all() and (returns < 0).all()
+
+
+def discrete_spread(spread, n_envs):
+    factory, _ = spread.spread_factory(continuous_actions=False)
+    return ParallelAgentVecEnv(factory, n_envs=n_envs)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_spread_discrete_equals_the_batched_env(spread, seed):
+    """mpe2's discrete simple_spread through ParallelAgentVecEnv and ``BatchedSpreadVecEnv(continuous_actions=False)``,
+    seeded alike and given the same moves (in each accepted form), agree step by step through the time limit and
+    the auto-reset: observations, rewards, dones and terminal infos."""
+    venv, batched = discrete_spread(spread, 2), BatchedSpreadVecEnv(n_envs=2, continuous_actions=False)
+    assert venv.action_space == batched.action_space == gymnasium.spaces.Discrete(5)
+    venv.seed(seed)
+    batched.seed(seed)
+    np.testing.assert_allclose(venv.reset(), batched.reset(), rtol=0, atol=1e-5)
+    rng = np.random.default_rng(seed)
+    forms = (lambda k: k, lambda k: k.reshape(6, 1).astype(np.float32), lambda k: k.reshape(2, 3).astype(np.int32))
+    for t in range(28):
+        moves = rng.integers(0, 5, 6)
+        (obs, rew, done, infos), (b_obs, b_rew, b_done, b_infos) = (env.step(forms[t % 3](moves))
+                                                                    for env in (venv, batched))
+        np.testing.assert_allclose(obs, b_obs, rtol=0, atol=1e-5, err_msg=f"step {t}")
+        np.testing.assert_allclose(rew, b_rew, rtol=0, atol=1e-5, err_msg=f"step {t}")
+        assert done.tolist() == b_done.tolist() == [t == 24] * 6
+        for info, b_info in zip(infos, b_infos, strict=True):
+            assert set(info) == set(b_info)
+            if done[0]:
+                assert info["TimeLimit.truncated"] is b_info["TimeLimit.truncated"] is True
+                for key in ("terminal_observation", "terminal_state"):
+                    np.testing.assert_allclose(info[key], b_info[key], rtol=0, atol=1e-5)
+        np.testing.assert_allclose(venv.state(), batched.state(), rtol=0, atol=1e-5)
+    assert venv.episodes == batched.episodes == 2 and venv.env_steps == batched.env_steps == 56
+
+
+def test_spread_bad_discrete_actions_step_no_env(spread):
+    venv = discrete_spread(spread, 2)
+    assert venv.action_space == gymnasium.spaces.Discrete(5) and venv.act_dim == 1
+    venv.seed(0)
+    obs = venv.reset()
+    for bad, shown in ((5, "5.0"), (-1, "-1.0"), (2.5, "2.5"), (np.nan, "nan")):
+        actions = np.full(6, 4.0)  # "up" elsewhere: a step would move every agent
+        actions[4] = bad
+        with pytest.raises(ValueError, match=rf"integers in 0 \.\. 4, got {shown} in slot 4 \(agent 1 of env 1\)"):
+            venv.step(actions)
+    with pytest.raises(ValueError, match="real numbers"):
+        venv.step(np.ones(6, bool))
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.ones((6, 5), np.float32))  # continuous-shaped
+    assert venv.env_steps == 0 and [env.unwrapped.steps for env in venv.envs] == [0, 0]
+    np.testing.assert_array_equal(venv.state(), obs.reshape(2, 54))  # mpe2's world as it was reset
+    moved, *_ = venv.step(np.full(6, 4))
+    assert (moved[:, 1] > 0).all()  # "up" sets every agent's y velocity: it steps now

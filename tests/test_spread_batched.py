@@ -1,6 +1,6 @@
-"""BatchedSpreadVecEnv: step-by-step equality with MPE2's simple_spread, continuous actions through
-ParallelAgentVecEnv and discrete ones through the positive control's ``MPE2DiscreteEnvs`` (agents overlapping,
-through the time limit and the auto-reset; only where mpe2 is installed: CI may not install it), and, always:
+"""BatchedSpreadVecEnv: step-by-step equality with MPE2's simple_spread through ParallelAgentVecEnv, continuous
+and discrete actions (agents overlapping, through the time limit and the auto-reset; only where mpe2 is
+installed: CI may not install it), and, always:
 slots and spaces, one step computed by hand, reset ranges, the time limit and auto-reset, ``state()``, seeding,
 ``set_state``, bad input, discrete moves against their continuous equivalents, and PPO with the positive
 control's config on it (and SB3's categorical policy on the discrete env)."""
@@ -343,8 +343,6 @@ def test_sb3_categorical_ppo_on_discrete_actions(script):
     assert model.num_timesteps == 300 and venv.episodes == 4
     actions, _ = model.predict(AgentDictObs(venv).reset(), deterministic=True)
     assert actions.shape == (6,) and set(actions.tolist()) <= set(range(5))
-    with pytest.raises(ValueError, match="Box actions only"):
-        script.training_env("mpe2", 2, continuous_actions=False)
 
 
 # ----------------------------------------------------------------------------------------- against mpe2
@@ -369,12 +367,9 @@ def mpe2_discrete_factory():
     return spread_maker(False)
 
 
-def reference(actions, script, n_envs):
-    """mpe2 as the batched env's reference: ParallelAgentVecEnv (continuous actions) or the positive control's
-    MPE2DiscreteEnvs (discrete: ParallelAgentVecEnv takes Box actions only), n_envs envs."""
-    if actions == "continuous":
-        return ParallelAgentVecEnv(spread_maker(True), n_envs=n_envs)
-    return script.MPE2DiscreteEnvs(spread_maker(False), n_envs)
+def reference(actions, n_envs):
+    """mpe2 as the batched env's reference: ParallelAgentVecEnv over n_envs of its envs, continuous or discrete."""
+    return ParallelAgentVecEnv(spread_maker(actions == "continuous"), n_envs=n_envs)
 
 
 def world_state(venv):
@@ -390,39 +385,36 @@ def test_import_mpe2_spread(mpe2_factory):
     assert module.__name__ in SPREAD_MODULES and callable(module.parallel_env)
 
 
-def test_spaces_match_mpe2(mpe2_factory):
-    ref = ParallelAgentVecEnv(mpe2_factory, n_envs=2)
-    venv = BatchedSpreadVecEnv(n_envs=2)
+@pytest.mark.parametrize("actions", ["continuous", "discrete"])
+def test_spaces_match_mpe2(mpe2_factory, script, actions):
+    """The batched env and the positive control's mpe2 backend (ParallelAgentVecEnv over mpe2) agree on slots
+    and spaces; discrete: every agent's mpe2 space and the slot's are ``Discrete(5)``."""
+    continuous = actions == "continuous"
+    ref = script.training_env("mpe2", 2, continuous_actions=continuous)
+    assert isinstance(ref, ParallelAgentVecEnv)
+    venv = BatchedSpreadVecEnv(n_envs=2, continuous_actions=continuous)
     for attr in ("num_envs", "n_agents", "obs_dim", "act_dim", "possible_agents", "observation_space",
                  "action_space", "state_space", "env_action_space"):
         assert getattr(venv, attr) == getattr(ref, attr), attr
-    ref.close()
-
-
-def test_discrete_spaces_match_mpe2(mpe2_discrete_factory, script):
-    env = mpe2_discrete_factory()
-    venv = BatchedSpreadVecEnv(n_envs=2, continuous_actions=False)
-    assert venv.possible_agents == env.possible_agents
-    for agent in env.possible_agents:
-        assert env.action_space(agent) == venv.env_action_space == venv.action_space == gymnasium.spaces.Discrete(5)
-        assert env.observation_space(agent) == venv.observation_space
-    assert env.unwrapped.state_space == venv.state_space
-    ref = script.MPE2DiscreteEnvs(mpe2_discrete_factory, 2)
-    assert (ref.num_envs, ref.n_agents, ref.act_dim, ref.n_moves) == (venv.num_envs, 3, venv.act_dim, venv.n_moves)
-    env.close()
+    if not continuous:
+        env = ref.envs[0]
+        assert [env.action_space(a) for a in env.possible_agents] == [gymnasium.spaces.Discrete(5)] * 3
+        assert env.unwrapped.state_space == venv.state_space
+    with pytest.raises(ValueError, match=f"continuous_actions={not continuous} but the factory's env has"):
+        script.training_env("mpe2", 1, spread_maker(continuous), continuous_actions=not continuous)
     ref.close()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 @pytest.mark.parametrize("actions", ["continuous", "discrete"])
-def test_matches_mpe2_step_by_step(mpe2_factory, script, actions, seed):
+def test_matches_mpe2_step_by_step(mpe2_factory, actions, seed):
     """Each env of the batch against its own mpe2 env: the same seeded reset, then agents placed overlapping
     (and moving) in mpe2's world and copied over, 55 steps of the same random actions (through the time limit
     and the auto-reset, whose draws must match too), the first 20 driving two agents into each other.
     Continuous actions reach beyond ``[-1, 1]``; discrete ones are every one of the 5 moves."""
     B = 3
     continuous = actions == "continuous"
-    ref = reference(actions, script, B)
+    ref = reference(actions, B)
     venv = BatchedSpreadVecEnv(n_envs=B, continuous_actions=continuous)
     ref.seed(seed)
     venv.seed(seed)
@@ -488,9 +480,6 @@ def test_discrete_evaluation_on_mpe2(mpe2_discrete_factory, mpe2_factory, script
     def still(obs, venv):
         return np.zeros((venv.num_envs, venv.act_dim), np.float32 if venv.act_dim == 5 else np.int64)
 
-    probe = script.eval_env(mpe2_discrete_factory, 1)
-    assert isinstance(probe, script.MPE2DiscreteEnvs)
-    probe.close()
     discrete = script.run_episodes(still, mpe2_discrete_factory, episodes=2, with_state=True)
     continuous = script.run_episodes(still, mpe2_factory, episodes=2, with_state=True)
     np.testing.assert_allclose(discrete, continuous, rtol=0, atol=1e-4)
