@@ -66,6 +66,14 @@ def _cmd_train(args: argparse.Namespace) -> int:
     if args.resume and args.run_dir is None and args.env is None:
         raise ValueError("--resume needs --run-dir (or --env and --seed to find the default run directory)")
     if args.resume:
+        # a resumed run continues with its own config.json; silently dropping a change would mislabel the rows
+        changes = [f"--set {s}" for s in args.set] + ([f"--config {args.config}"] if args.config else [])
+        if args.run_dir is not None and args.seed is not None:
+            changes.append(f"--seed {args.seed}")  # with --run-dir the seed names no directory: a change
+        if changes:
+            raise ValueError(f"--resume continues a run with the config it was started with; {', '.join(changes)} "
+                             "would change it. Only the budget (--episodes, --minutes) can be given on resume; "
+                             "start a new run (a new --run-dir) for other settings")
         name = args.method or "cg_marl"
         run = Path(args.run_dir or _default_run(args.env, name, args.seed if args.seed is not None else 0))
         method = get_method(args.method) if args.method else method_of_run(run)
