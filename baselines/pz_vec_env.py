@@ -105,6 +105,33 @@ def slot_actions(raw: np.ndarray, n_envs: int, n_agents: int, act_dim: int) -> n
     return raw.reshape(B, N, D)
 
 
+def box_actions(raw: np.ndarray, n_envs: int, n_agents: int, low: np.ndarray, high: np.ndarray,
+                alive: np.ndarray | None = None) -> np.ndarray:
+    """Check a step's ``Box`` slot actions and return what the env receives, ``(B, N, D)`` float32 (``action_map``).
+
+    The one rule for Box slot actions here (``ParallelAgentVecEnv``, ``baselines.spread_batched``), the twin of
+    ``discrete_actions``: ``slot_actions``' shapes and dtypes, and every checked action finite.
+
+    Args:
+        raw: the step's actions, ``(B * N, D)`` or ``(B, N, D)``.
+        n_envs: ``B``.
+        n_agents: ``N``.
+        low: ``(D,)`` the env's lower bounds.
+        high: ``(D,)`` the env's upper bounds.
+        alive: ``(B, N)`` bool, the slots whose actions count; the others are not checked and are mapped from 0.
+            None: every slot counts.
+
+    Raises:
+        ValueError: a wrong shape, a non-real dtype, or a checked action that is NaN or inf.
+    """
+    actions = slot_actions(raw, n_envs, n_agents, int(low.shape[0]))
+    if not np.isfinite(actions if alive is None else actions[alive]).all():
+        raise ValueError("actions of live agents must be finite (got NaN or inf)")
+    if alive is not None:
+        actions = np.where(alive[..., None], actions, 0.0)
+    return action_map(actions, low, high)
+
+
 def discrete_actions(raw: np.ndarray, n_envs: int, n_agents: int, n: int, alive: np.ndarray | None = None,
                      meaning: str = "") -> np.ndarray:
     """Check a step's ``Discrete(n)`` slot actions and return them as ``(B, N)`` int64 choices in ``0 .. n - 1``.
@@ -289,10 +316,7 @@ class ParallelAgentVecEnv(AgentVecEnv):
             meaning = f"env action {start} + k" if start else ""
             choices = discrete_actions(raw, B, N, int(self._discrete.n), alive=alive, meaning=meaning)
             return (choices + start).tolist()
-        actions = slot_actions(raw, B, N, self.act_dim)
-        if not np.isfinite(actions[alive]).all():
-            raise ValueError("actions of live agents must be finite (got NaN or inf)")
-        env_actions = action_map(np.where(alive[..., None], actions, 0.0), self._low, self._high)
+        env_actions = box_actions(raw, B, N, self._low, self._high, alive=alive)
         shape = self.env_action_space.shape
         return [[env_actions[b, i].reshape(shape) for i in range(N)] for b in range(B)]
 

@@ -83,7 +83,7 @@ from gymnasium.utils import seeding
 from stable_baselines3.common.vec_env import VecEnv
 
 from baselines.agent_vec_env import AgentVecEnv
-from baselines.pz_vec_env import TEAM_REWARDS, action_map, discrete_actions, env_seeds, slot_actions
+from baselines.pz_vec_env import TEAM_REWARDS, box_actions, discrete_actions, env_seeds
 
 N_MOVES = 5
 """mpe2's moves of a movable agent, ``2 * dim_p + 1``: the size of its ``Discrete`` action space."""
@@ -260,10 +260,7 @@ class BatchedSpreadVecEnv(AgentVecEnv):
         if not self.continuous_actions:
             moves = discrete_actions(raw, B, N, N_MOVES, meaning=MOVES_MEANING)  # ParallelAgentVecEnv's rule
             return SENSITIVITY * MOVES[moves]  # mpe2: u = (+-1 or 0) * 5.0, float64
-        actions = slot_actions(raw, B, N, self.act_dim)
-        if not np.isfinite(actions).all():
-            raise ValueError("actions of live agents must be finite (got NaN or inf)")
-        env_actions = action_map(actions, self._low, self._high)  # what ParallelAgentVecEnv sends
+        env_actions = box_actions(raw, B, N, self._low, self._high)  # ParallelAgentVecEnv's rule and map
         u = np.empty(self.agent_pos.shape)
         u[..., 0] = env_actions[..., 2] - env_actions[..., 1]  # float32 differences, then float64, as mpe2
         u[..., 1] = env_actions[..., 4] - env_actions[..., 3]

@@ -81,9 +81,11 @@ in the training reward, so the value loss dwarfs the policy loss and the global 
 the policy's gradient down with it; EPyMARL standardises rewards for IPPO and MAPPO (the cited runs). ``returns``
 wraps the training env in SB3's ``VecNormalize(norm_obs=False, norm_reward=True)`` (rewards divided by a running
 std of the discounted return); ``none`` (the default) trains on the raw team reward, as the benchmarks' baselines
-do. Measured on ippo, seed 0 (``results/positive_control/README.md``): raw, -232 -> -191 at 0.96M env steps and
--184 at 2.88M; normalised, -341 at 0.32M (below random), -236 at 0.96M, -184 at 4.8M: no better, so raw it
-is. The evaluation and the training-return column are always in the cited convention, from raw rewards.
+do. Measured, seed 0 (``results/positive_control/README.md``): ippo (continuous) ends at -184 either way;
+mappo with discrete moves and entropy 0.01 is at -158.0 raw and -151.7 normalised after 4.8M env steps, and
+normalised reaches -132.8 at 9.6M (the cited band). The default stays raw, the benchmarks' baselines' setting;
+``benchmarks/spread_grad_norms.py`` measures the clip's effect. The evaluation and the training-return column
+are always in the cited convention, from raw rewards.
 """
 
 from __future__ import annotations
@@ -189,6 +191,32 @@ def make_config(method: str, seed: int, n_envs: int, ent_coef: float | None = No
     return load_baseline_config(method, "aii", overrides=overrides, seed=seed, n_envs=n_envs)
 
 
+def build_model(method: str, seed: int, n_envs: int, backend: str = "batched", continuous_actions: bool = True,
+                ent_coef: float | None = None, reward_norm: str = "none",
+                factory: Callable[[], Any] | None = None) -> tuple[Any, Any, Any]:
+    """The run's config, training VecEnv and model, as ``main`` trains them (``make_config``, ``training_env``).
+
+    The model trains on ``VecMonitor(AgentDictObs(venv))`` (the monitor sees raw rewards), wrapped in SB3's
+    ``VecNormalize(norm_obs=False, norm_reward=True)`` when ``reward_norm == "returns"``.
+
+    Returns:
+        ``(cfg, venv, model)``; ``venv`` is the unwrapped training env (seed it before training).
+    """
+    import torch
+    from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
+
+    from baselines.agent_obs import AgentDictObs
+    from baselines.train import make_baseline_model
+
+    cfg = make_config(method, seed, n_envs, ent_coef=ent_coef)
+    torch.set_num_threads(cfg.torch_threads)
+    venv = training_env(backend, n_envs, factory, continuous_actions=continuous_actions)
+    train_env: VecEnv = VecMonitor(AgentDictObs(venv, with_state=method == "mappo"))
+    if reward_norm == "returns":
+        train_env = VecNormalize(train_env, norm_obs=False, norm_reward=True, gamma=cfg.ppo.gamma)
+    return cfg, venv, make_baseline_model(cfg, train_env)
+
+
 def run_episodes(act: Callable[[dict[str, np.ndarray], Any], np.ndarray], factory: Callable[[], Any],
                  episodes: int, with_state: bool, seed: int = EVAL_SEED_BASE) -> np.ndarray:
     """Cited-convention returns of ``episodes`` episodes, episode ``k`` in env ``k`` reset with ``seed + k``.
@@ -258,22 +286,13 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--csv", default=None, help="write the evaluation table to this CSV file")
     args = parser.parse_args(argv)
 
-    import torch
-    from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
-    from baselines.agent_obs import AgentDictObs
-    from baselines.train import make_baseline_model
 
     continuous = args.actions == "continuous"
-    cfg = make_config(args.method, args.seed, args.n_envs, ent_coef=args.ent_coef)
-    torch.set_num_threads(cfg.torch_threads)
     factory, version = spread_factory(continuous_actions=continuous)
     with_state = args.method == "mappo"
-    venv = training_env(args.backend, args.n_envs, factory, continuous_actions=continuous)
-    train_env: VecEnv = VecMonitor(AgentDictObs(venv, with_state=with_state))  # the monitor sees raw rewards
-    if args.reward_norm == "returns":
-        train_env = VecNormalize(train_env, norm_obs=False, norm_reward=True, gamma=cfg.ppo.gamma)
-    model = make_baseline_model(cfg, train_env)
+    cfg, venv, model = build_model(args.method, args.seed, args.n_envs, args.backend, continuous, args.ent_coef,
+                                   args.reward_norm, factory)
     venv.seed(cfg.seed)
     samples_per_update = venv.num_envs * cfg.ppo.n_steps
 

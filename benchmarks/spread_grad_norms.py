@@ -27,17 +27,9 @@ import positive_control_spread as pc  # noqa: E402  (a sibling script, not a pac
 def grad_norms(method: str, actions: str, reward_norm: str, seed: int, n_envs: int) -> dict[str, float]:
     """Gradient norms of the first minibatch of one rollout (module docstring); also the returns' scale."""
     from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
-    from baselines.agent_obs import AgentDictObs
-    from baselines.train import make_baseline_model
-
-    cfg = pc.make_config(method, seed, n_envs, 0.01 if actions == "discrete" else None)
-    env = pc.training_env("batched", n_envs, continuous_actions=actions == "continuous")
-    venv: VecEnv = VecMonitor(AgentDictObs(env, with_state=method == "mappo"))
-    if reward_norm == "returns":
-        venv = VecNormalize(venv, norm_obs=False, norm_reward=True, gamma=cfg.ppo.gamma)
-    model = make_baseline_model(cfg, venv)
+    cfg, _, model = pc.build_model(method, seed, n_envs, continuous_actions=actions == "continuous",
+                                   ent_coef=0.01 if actions == "discrete" else None, reward_norm=reward_norm)
     model._setup_learn(10**6, CallbackList([]))
     model.collect_rollouts(model.env, model._init_callback(None), model.rollout_buffer, model.n_steps)
     data = next(model.rollout_buffer.get(model.batch_size))
