@@ -37,7 +37,21 @@ class UpdateTook:
     successes: int
 
 
-def learn_one_update(job: Job, counter: EpisodeCounter, state: dict) -> UpdateTook | None:
+def set_learning_rate(model, learning_rate: float) -> None:
+    """Make ``learning_rate`` the step size of ``model``'s next update (SB3 reads ``lr_schedule`` in ``train``).
+
+    Args:
+        model: an SB3 algorithm.
+        learning_rate: the step size (> 0).
+    """
+    from stable_baselines3.common.utils import ConstantSchedule  # SB3: loaded only when training
+
+    model.learning_rate = learning_rate
+    model.lr_schedule = ConstantSchedule(learning_rate)
+
+
+def learn_one_update(job: Job, counter: EpisodeCounter, state: dict,
+                     learning_rate: float | None = None) -> UpdateTook | None:
     """Collect one rollout, make one update and advance the loop counters ``state`` by it.
 
     Args:
@@ -45,11 +59,14 @@ def learn_one_update(job: Job, counter: EpisodeCounter, state: dict) -> UpdateTo
         counter: the episode counter passed to ``learn`` as its callback (at ``state``'s counts).
         state: the loop counters (``update``, ``episodes``, ``successes``, ``decisions``, ``env_steps``,
             ``wall_seconds``), changed in place.
+        learning_rate: the update's step size (None: the model's own schedule).
 
     Returns:
         What the update took, or None when a stop signal abandoned the rollout (``state`` is unchanged and
         the counter is rewound to it).
     """
+    if learning_rate is not None:
+        set_learning_rate(job.model, learning_rate)
     start = time.perf_counter()
     episodes_before, successes_before = counter.episodes, counter.successes
     steps_before = job.env_steps()

@@ -28,7 +28,15 @@ class PPOConfig:
     """Hyper-parameters of the dual-clip PPO (``cg_agent.ppo.DualClipPPO``)."""
 
     learning_rate: float = 5e-4
-    """Adam step size (paper table 5e-4; paper text and reference 1e-4)."""
+    """Adam step size (paper table 5e-4; paper text and reference 1e-4); the whole run's unless ``lr_final`` is set."""
+    lr_final: float | None = None
+    """Step size at the end of a linear decay over training episodes (an addition of ours, not in the paper);
+    None: ``learning_rate`` throughout. The rate is ``learning_rate`` until ``lr_decay_start`` episodes, falls
+    linearly to ``lr_final`` at ``lr_decay_end`` and stays there (``PPOConfig.learning_rate_at``)."""
+    lr_decay_start: int = 0
+    """Finished training episodes at which the decay begins (used only with ``lr_final``)."""
+    lr_decay_end: int = 0
+    """Finished training episodes at which the rate reaches ``lr_final`` (> ``lr_decay_start``)."""
     n_steps: int = 42
     """Decisions collected per slot per update."""
     batch_size: int = 1792
@@ -59,6 +67,15 @@ class PPOConfig:
         if not isinstance(self.normalize_advantage, bool):
             raise ValueError(f"ppo.normalize_advantage must be true or false, got {self.normalize_advantage!r}")
         check_real("ppo.learning_rate", self.learning_rate, 0.0, low_open=True)
+        check_real("ppo.lr_final", self.lr_final, 0.0, low_open=True, optional=True)
+        check_int("ppo.lr_decay_start", self.lr_decay_start, 0)
+        check_int("ppo.lr_decay_end", self.lr_decay_end, 0)
+        if self.lr_final is not None and not self.lr_decay_end > self.lr_decay_start:
+            raise ValueError(f"ppo.lr_final needs ppo.lr_decay_end > ppo.lr_decay_start (episodes), got "
+                             f"lr_decay_start={self.lr_decay_start}, lr_decay_end={self.lr_decay_end}")
+        if self.lr_final is None and (self.lr_decay_start or self.lr_decay_end):
+            raise ValueError(f"ppo.lr_decay_start / ppo.lr_decay_end ({self.lr_decay_start} / {self.lr_decay_end}) "
+                             "only apply with ppo.lr_final; set ppo.lr_final or leave them at 0")
         check_int("ppo.n_steps", self.n_steps, 1)
         check_int("ppo.batch_size", self.batch_size, 2)  # SB3 normalises advantages per minibatch: >= 2 samples
         check_int("ppo.n_epochs", self.n_epochs, 1)
@@ -71,9 +88,30 @@ class PPOConfig:
         check_real("ppo.dual_clip", self.dual_clip, 1.0, low_open=True, optional=True)
         check_real("ppo.target_kl", self.target_kl, 0.0, low_open=True, optional=True)
 
+    SCHEDULE_FIELDS: ClassVar[tuple[str, ...]] = ("lr_final", "lr_decay_start", "lr_decay_end")
+    """Fields the training loop applies between updates (``learning_rate_at``), not ``DualClipPPO`` arguments."""
+
+    def learning_rate_at(self, episodes: int) -> float:
+        """The step size of the update that follows ``episodes`` finished training episodes.
+
+        Args:
+            episodes: finished training episodes so far (over resumes).
+
+        Returns:
+            ``learning_rate`` before ``lr_decay_start``, ``lr_final`` from ``lr_decay_end`` on, linear between;
+            ``learning_rate`` always when ``lr_final`` is None.
+        """
+        if self.lr_final is None or episodes <= self.lr_decay_start:
+            return self.learning_rate
+        done = min(1.0, (episodes - self.lr_decay_start) / (self.lr_decay_end - self.lr_decay_start))
+        return self.learning_rate + done * (self.lr_final - self.learning_rate)
+
     def algorithm_kwargs(self) -> dict[str, Any]:
-        """These values as keyword arguments of ``cg_agent.ppo.DualClipPPO``."""
-        return dataclasses.asdict(self)
+        """These values as keyword arguments of ``cg_agent.ppo.DualClipPPO`` (the schedule fields left out)."""
+        kwargs = dataclasses.asdict(self)
+        for name in self.SCHEDULE_FIELDS:
+            del kwargs[name]
+        return kwargs
 
 
 @dataclass

@@ -22,6 +22,7 @@ from cg_agent.loop_progress import progress_postfix
 from cg_agent.loop_records import RunRecords
 from cg_agent.loop_schedule import Budget, Every
 from cg_agent.run_dir import EVAL_COLUMNS, PROGRESS_COLUMNS, CSVLog, load_state
+from cg_agent.train_config import PPOConfig
 from cg_envs import get_entry
 from cg_envs.core.vec_seeding import seed_for_reset
 from tests.helpers import rows
@@ -40,12 +41,14 @@ class StandInModel:
         self.ep_info_buffer: deque = deque(maxlen=100)
         self.ep_success_buffer: deque = deque(maxlen=100)
         self.steps = 0
+        self.rates: list[float] = []  # the step size each update was given (lr_schedule, as SB3's train reads it)
 
     def set_logger(self, logger) -> None:
         self.logger = logger
 
     def learn(self, total_timesteps, reset_num_timesteps, callback, progress_bar, log_interval):
         assert total_timesteps == self.n_slots * self.n_steps and not reset_num_timesteps
+        self.rates.append(self.lr_schedule(1.0))
         callback.init_callback(self)
         for _ in range(self.n_steps):
             if self.stop_at is not None and self.steps == self.stop_at[1]:
@@ -79,9 +82,9 @@ def make_job(model: StandInModel, success_rates: list[float]) -> Job:
     )
 
 
-def make_cfg(episodes=None, minutes=None, eval_every=3, checkpoint_every=2) -> SimpleNamespace:
+def make_cfg(episodes=None, minutes=None, eval_every=3, checkpoint_every=2, ppo=None) -> SimpleNamespace:
     return SimpleNamespace(env="aii", seed=0, episodes=episodes, minutes=minutes, eval_every=eval_every,
-                           eval_episodes=5, checkpoint_every=checkpoint_every)
+                           eval_episodes=5, checkpoint_every=checkpoint_every, ppo=ppo or PPOConfig())
 
 
 # ------------------------------------------------------------------------------------------------ schedule
@@ -99,6 +102,24 @@ def test_every_is_due_on_multiples_and_after_the_last_update():
     due = Every(3)
     assert [u for u in range(1, 10) if due.due(u, last=False)] == [3, 6, 9]
     assert due.due(4, last=True)
+
+
+def test_learning_rate_is_constant_then_linear_then_flat_in_episodes():
+    ppo = PPOConfig(learning_rate=1e-3, lr_final=1e-4, lr_decay_start=100, lr_decay_end=400)
+    assert [ppo.learning_rate_at(e) for e in (0, 100)] == [1e-3, 1e-3]
+    assert ppo.learning_rate_at(250) == pytest.approx(5.5e-4)
+    assert [ppo.learning_rate_at(e) for e in (400, 10**6)] == [pytest.approx(1e-4)] * 2
+    assert PPOConfig(learning_rate=2e-4).learning_rate_at(10**6) == 2e-4  # no lr_final: constant
+    assert "lr_final" not in ppo.algorithm_kwargs() and ppo.algorithm_kwargs()["learning_rate"] == 1e-3
+
+
+def test_the_loop_gives_each_update_the_rate_of_the_episodes_before_it(tmp_path):
+    # 3 slots finish an episode every 4 steps = one update: 3 episodes per update
+    model = StandInModel()
+    ppo = PPOConfig(learning_rate=1e-3, lr_final=1e-4, lr_decay_start=3, lr_decay_end=9)
+    run_loop(make_cfg(episodes=15, eval_every=100, ppo=ppo), tmp_path, make_job(model, [0.5]), fresh_state("aii"),
+             resume=False, progress=False)
+    assert model.rates == pytest.approx([1e-3, 1e-3, 5.5e-4, 1e-4, 1e-4])  # after 0, 3, 6, 9, 12 episodes
 
 
 # ------------------------------------------------------------------------------------------------ evaluation
