@@ -21,10 +21,10 @@ steps, wall time, evaluation history) and drops rows that the killed run logged 
 update is counted twice or lost. Episodes in flight at checkpoint time are discarded: the envs start fresh
 episodes from their restored generators.
 
-Interrupts: SIGINT or SIGTERM abandons the rollout in progress (or lets the gradient step in progress
-finish), writes the latest checkpoint and ``summary.json`` (with ``"interrupted"``) and raises
-``TrainingInterrupted``; the CLI prints how to resume and exits 130 / 143. A second signal stops at once,
-without writing.
+Interrupts: SIGINT or SIGTERM abandons the rollout in progress, or the update in progress once its current
+minibatch step is done (``DualClipPPO.train`` puts the weights and optimiser back to before it), writes the
+latest checkpoint and ``summary.json`` (with ``"interrupted"``) and raises ``TrainingInterrupted``; the CLI
+prints how to resume and exits 130 / 143. A second signal stops at once, without writing.
 
 The pieces (every public name is importable from here too):
 

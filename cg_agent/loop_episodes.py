@@ -38,6 +38,10 @@ class EpisodeCounter(BaseCallback):
         self.aborted = False
         self.rewind(state)
 
+    def stop_requested(self) -> bool:
+        """Whether a stop signal has arrived (``DualClipPPO.train`` then abandons the update in progress)."""
+        return self.stop.signum is not None
+
     def rewind(self, state: dict) -> None:
         """Put the counts back to ``state``'s (the last finished update: a partial rollout is discarded)."""
         self.episodes, self.successes, self.decisions = state["episodes"], state["successes"], state["decisions"]

@@ -45,10 +45,11 @@ class TrainingInterrupted(Exception):  # noqa: N818 - it is a stop, not an error
 class StopSignals:
     """Turn SIGINT and SIGTERM into a stop request that the loop honours at a safe point.
 
-    The first signal sets ``signum``; the loop abandons the rollout in progress (or finishes the gradient
-    update in progress), writes a checkpoint and the summary, and raises ``TrainingInterrupted``. A second
-    signal raises ``TrainingInterrupted(abandoned=True)`` at once, for a user who will not wait. Handlers are
-    installed only in the main thread (Python allows no other) and restored on exit.
+    The first signal sets ``signum``; the loop abandons the rollout or the update in progress (the update
+    after its current minibatch step, the model put back to before it), writes a checkpoint and the summary,
+    and raises ``TrainingInterrupted``. A second signal raises ``TrainingInterrupted(abandoned=True)`` at once,
+    for a user who will not wait. Handlers are installed only in the main thread (Python allows no other) and
+    restored on exit.
 
     Attributes:
         run: the run directory (named by the exceptions).

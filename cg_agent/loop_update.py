@@ -2,7 +2,8 @@
 
 Each ``learn`` call collects exactly ``num_envs x n_steps`` samples and makes one update (SB3 keeps its own
 counters across calls: ``reset_num_timesteps=False``). A stop signal during the rollout makes SB3 return
-without updating; the partial rollout is then discarded and the loop counters stay at the last update.
+without updating; one during the update makes ``DualClipPPO.train`` put the model back to before it
+(``stop_requested``). Either way the rollout is discarded and the loop counters stay at the last update.
 """
 
 from __future__ import annotations
@@ -62,17 +63,18 @@ def learn_one_update(job: Job, counter: EpisodeCounter, state: dict,
         learning_rate: the update's step size (None: the model's own schedule).
 
     Returns:
-        What the update took, or None when a stop signal abandoned the rollout (``state`` is unchanged and
-        the counter is rewound to it).
+        What the update took, or None when a stop signal abandoned the rollout or the update (``state`` is
+        unchanged and the counter is rewound to it).
     """
     if learning_rate is not None:
         set_learning_rate(job.model, learning_rate)
+    job.model.stop_requested = counter.stop_requested  # DualClipPPO.train asks it before each gradient step
     start = time.perf_counter()
     episodes_before, successes_before = counter.episodes, counter.successes
     steps_before = job.env_steps()
     job.model.learn(total_timesteps=job.samples_per_update, reset_num_timesteps=False, callback=counter,
                     progress_bar=False, log_interval=None)
-    if counter.aborted:
+    if counter.aborted or getattr(job.model, "update_abandoned", False):
         counter.rewind(state)
         return None
     took = UpdateTook(started=start, seconds=time.perf_counter() - start, samples=job.samples_per_update,

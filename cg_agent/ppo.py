@@ -8,11 +8,17 @@ one such sample can dominate a minibatch. The dual clip bounds it: for ``A < 0``
 nothing changes. ``dual_clip=None`` is standard PPO.
 
 Everything else is SB3's ``PPO`` (rollouts, GAE, schedules, save/load, callbacks, logger); only ``train``
-is replaced, with the same semantics and logger keys as SB3 2.x plus ``train/dual_clip_fraction``.
+is replaced, with the same semantics and logger keys as SB3 2.x plus ``train/dual_clip_fraction``, and one
+addition for stopping cleanly: with ``stop_requested`` set (the training loop sets it to "a stop signal has
+arrived"), ``train`` asks it before every gradient step and, when it answers True, puts the weights and the
+optimiser state back to before the update and returns with ``update_abandoned`` set. A Ctrl-C therefore
+waits for at most one minibatch, not a whole update (16 epochs over 512 episodes with the reference's
+settings), and the checkpoint the loop then writes holds the last finished update exactly.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from numbers import Real
 from typing import Any, ClassVar
 
@@ -68,6 +74,21 @@ def dual_clip_fraction(ratio: th.Tensor, advantages: th.Tensor, dual_clip: float
     return th.mean(((advantages < 0) & (ratio > dual_clip)).float())
 
 
+def clone_tensors(tree: Any) -> Any:
+    """A copy of a state dict (nested dicts and lists) whose tensors are cloned, the other leaves shared.
+
+    ``DualClipPPO.train`` takes one such copy per update; on the Adam state of CG-MARL's HCT policy (about 90k
+    parameters, one thread) it took 2.3 ms against ``copy.deepcopy``'s 13 ms, next to an update of ~4 s.
+    """
+    if isinstance(tree, th.Tensor):
+        return tree.detach().clone()
+    if isinstance(tree, dict):
+        return {key: clone_tensors(value) for key, value in tree.items()}
+    if isinstance(tree, list | tuple):
+        return type(tree)(clone_tensors(value) for value in tree)
+    return tree
+
+
 class DualClipPPO(PPO):
     """PPO with the dual-clip objective (Ye et al. 2020).
 
@@ -90,6 +111,11 @@ class DualClipPPO(PPO):
         "CGAttentionPolicy": CGAttentionPolicy,
     }
 
+    stop_requested: Callable[[], bool] | None = None
+    """Asked before each gradient step of ``train``; True abandons the update (None: never asked). Not saved."""
+    update_abandoned: bool = False
+    """The last ``train`` call was abandoned: the weights and optimiser state are those from before it."""
+
     def __init__(
         self,
         policy: str | type[ActorCriticPolicy],
@@ -105,8 +131,31 @@ class DualClipPPO(PPO):
         self.dual_clip = dual_clip
         super().__init__(policy, env, *args, **kwargs)
 
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "stop_requested", "update_abandoned"]
+
+    def _before_update(self) -> tuple[dict, dict, int] | None:
+        """What ``train`` restores when abandoned: copies of the weights, the optimiser state, ``_n_updates``."""
+        if self.stop_requested is None:
+            return None
+        optimizer = clone_tensors(self.policy.optimizer.state_dict())
+        return clone_tensors(self.policy.state_dict()), optimizer, self._n_updates
+
+    def _abandon(self, before: tuple[dict, dict, int]) -> None:
+        """Put the model back to ``before`` (``_before_update``) and flag the update as abandoned."""
+        weights, optimizer, n_updates = before
+        self.policy.load_state_dict(weights)
+        self.policy.optimizer.load_state_dict(optimizer)
+        self._n_updates = n_updates
+        self.update_abandoned = True
+
     def train(self) -> None:
-        """Update the policy on the current rollout buffer (SB3 PPO semantics, dual-clip policy loss)."""
+        """Update the policy on the current rollout buffer (SB3 PPO semantics, dual-clip policy loss).
+
+        Abandoned, with nothing changed, when ``stop_requested`` answers True before a gradient step.
+        """
+        self.update_abandoned = False
+        before = self._before_update()
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         # SB3 types clip_range(_vf) as float | Schedule; _setup_model made them Schedules (SB3's PPO.train ignores too)
@@ -122,6 +171,9 @@ class DualClipPPO(PPO):
         for epoch in range(self.n_epochs):
             approx_kl_divs = []
             for rollout_data in self.rollout_buffer.get(self.batch_size):
+                if before is not None and self.stop_requested is not None and self.stop_requested():
+                    self._abandon(before)
+                    return
                 actions = rollout_data.actions
                 if isinstance(self.action_space, spaces.Discrete):
                     actions = actions.long().flatten()  # the buffer stores actions as float

@@ -32,11 +32,17 @@ class StandInModel:
     """Enough of an SB3 on-policy algorithm for the loop: ``B`` slots, ``n_steps`` per rollout.
 
     Every slot finishes an episode at every ``episode_len``-th step of the run; odd-numbered slots succeed.
-    ``stop_at`` (``(StopSignals, step)``) sets SIGINT before that step of the run, as a user's Ctrl-C would.
+    ``stop_at`` (``(StopSignals, step)``) sets SIGINT before that step of the run, as a user's Ctrl-C would;
+    ``stop_in_update`` (``(StopSignals, update)``) sets it after that update's rollout, before its gradient steps,
+    and the stand-in then abandons the update as ``DualClipPPO.train`` does (asking ``stop_requested``).
     """
 
-    def __init__(self, n_slots: int = 3, n_steps: int = 4, episode_len: int = 4, stop_at=None) -> None:
+    def __init__(self, n_slots: int = 3, n_steps: int = 4, episode_len: int = 4, stop_at=None,
+                 stop_in_update=None) -> None:
         self.n_slots, self.n_steps, self.episode_len, self.stop_at = n_slots, n_steps, episode_len, stop_at
+        self.stop_in_update = stop_in_update
+        self.stop_requested = None  # set by the loop before each learn call
+        self.update_abandoned = False
         self.num_timesteps = self._n_updates = self._episode_num = 0
         self.ep_info_buffer: deque = deque(maxlen=100)
         self.ep_success_buffer: deque = deque(maxlen=100)
@@ -63,6 +69,11 @@ class StandInModel:
             callback.update_locals({"dones": dones, "infos": infos})
             if not callback.on_step():
                 return self  # SB3 abandons the rollout: no update
+        if self.stop_in_update is not None and self._n_updates + 1 == self.stop_in_update[1]:
+            self.stop_in_update[0].signum = signal.SIGINT
+        self.update_abandoned = self.stop_requested()  # DualClipPPO.train asks before every gradient step
+        if self.update_abandoned:
+            return self
         self._n_updates += 1
         self.logger.record("train/loss", 0.5)
         return self
@@ -207,6 +218,18 @@ def test_a_signal_mid_rollout_keeps_the_last_update_and_resume_redoes_what_follo
     assert [r["update"] for r in rows(tmp_path / "eval.csv")] == ["3"]
 
 
+def test_a_signal_before_an_updates_gradient_steps_abandons_it_like_a_rollout(tmp_path):
+    stop = StopSignals(tmp_path)
+    model = StandInModel(stop_in_update=(stop, 2))
+    with pytest.raises(TrainingInterrupted) as info:
+        run_loop(make_cfg(episodes=30), tmp_path, make_job(model, []), fresh_state("aii"), resume=False,
+                 progress=False, stop=stop)
+    assert info.value.update == 1 and model._n_updates == 1 and model.update_abandoned
+    assert [r["update"] for r in rows(tmp_path / "progress.csv")] == ["1"]
+    state = load_state(tmp_path, "latest")[1]
+    assert (state["update"], state["episodes"], state["decisions"]) == (1, 3, 12)  # the second rollout dropped
+
+
 def test_a_signal_during_an_update_skips_its_evaluation_but_keeps_the_update(tmp_path):
     stop = StopSignals(tmp_path)
     model = StandInModel()
@@ -216,7 +239,7 @@ def test_a_signal_during_an_update_skips_its_evaluation_but_keeps_the_update(tmp
     def learn_then_signal(**kwargs):
         out = learn(**kwargs)
         if model._n_updates == 3:
-            stop.signum = signal.SIGTERM  # arrives during the third gradient step: that update is kept
+            stop.signum = signal.SIGTERM  # arrives during the third update's last gradient step: it is kept
         return out
 
     def evaluate():

@@ -186,3 +186,41 @@ def test_policy_alias():
 def test_invalid_dual_clip_raises(bad):
     with pytest.raises(ValueError, match="dual_clip"):
         make_model(dual_clip=bad)
+
+
+def test_a_stop_request_abandons_the_update_with_weights_and_optimiser_as_before(tmp_path):
+    import json
+    import zipfile
+
+    model = make_model()
+    model.learn(64)  # one update first, so that Adam has state to restore
+    weights = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    adam = model.policy.optimizer.state_dict()
+    steps = [s["step"].clone() for s in adam["state"].values()]
+    exp_avg = [s["exp_avg"].clone() for s in adam["state"].values()]
+    n_updates = model._n_updates
+    asked = []
+
+    def stop_at_third_minibatch() -> bool:
+        asked.append(True)
+        return len(asked) >= 3  # 64 samples / 16 = 4 minibatches per epoch: two gradient steps are taken first
+
+    model.stop_requested = stop_at_third_minibatch
+    model.learn(64, reset_num_timesteps=False)
+    assert model.update_abandoned and len(asked) == 3 and model._n_updates == n_updates
+    for key, value in model.policy.state_dict().items():
+        th.testing.assert_close(value, weights[key], rtol=0, atol=0, msg=key)
+    state = model.policy.optimizer.state_dict()["state"].values()
+    assert [s["step"] for s in state] == steps
+    for s, before in zip(state, exp_avg, strict=True):
+        th.testing.assert_close(s["exp_avg"], before, rtol=0, atol=0)
+
+    model.save(tmp_path / "model.zip")  # the callable is not saved
+    with zipfile.ZipFile(tmp_path / "model.zip") as zf:
+        data = json.loads(zf.read("data"))
+    assert "stop_requested" not in data and "update_abandoned" not in data
+
+    model.stop_requested = lambda: False  # no stop: the update is made
+    model.learn(64, reset_num_timesteps=False)
+    assert not model.update_abandoned and model._n_updates == n_updates + 2
+    assert any(not th.equal(v, weights[k]) for k, v in model.policy.state_dict().items())
