@@ -286,8 +286,6 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--csv", default=None, help="write the evaluation table to this CSV file")
     args = parser.parse_args(argv)
 
-
-
     continuous = args.actions == "continuous"
     factory, version = spread_factory(continuous_actions=continuous)
     with_state = args.method == "mappo"

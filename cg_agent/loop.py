@@ -125,13 +125,14 @@ def run_loop(cfg, run: Path, job: Job, state: dict, resume: bool, progress: bool
 
     records = RunRecords(run, job.model, keep_through_update=state["update"] if resume else None)
     counter = EpisodeCounter(job.slots_per_episode, stop, state)
+    job.model.stop_requested = counter.stop_requested  # DualClipPPO.train asks it before each gradient step
     budget, evaluations, checkpoints = Budget.of(cfg), Every(cfg.eval_every), Every(cfg.checkpoint_every)
     stop.update = state["update"]
     bar = ProgressBar(cfg, f"{job.method} {cfg.env}", state) if progress else None
     try:
         while not budget.spent(state) and stop.signum is None:
             took = learn_one_update(job, counter, state, cfg.ppo.learning_rate_at(state["episodes"]))
-            if took is None:  # a stop signal abandoned the rollout: nothing of it is kept
+            if took is None:  # a stop signal abandoned the rollout or the update: nothing of it is kept
                 break
             row = progress_row(state, took, job.model, job.extra_row())
             last = budget.spent(state)
@@ -155,6 +156,7 @@ def run_loop(cfg, run: Path, job: Job, state: dict, resume: bool, progress: bool
             write_summary(run, cfg, job.method, state, interrupted=signal.Signals(stop.signum).name)
             raise TrainingInterrupted(stop.signum, run, state["update"])
     finally:
+        job.model.stop_requested = None  # the model outlives the loop; its signals do not
         if bar is not None:
             bar.close()
     summary = write_summary(run, cfg, job.method, state)

@@ -51,8 +51,7 @@ def set_learning_rate(model, learning_rate: float) -> None:
     model.lr_schedule = ConstantSchedule(learning_rate)
 
 
-def learn_one_update(job: Job, counter: EpisodeCounter, state: dict,
-                     learning_rate: float | None = None) -> UpdateTook | None:
+def learn_one_update(job: Job, counter: EpisodeCounter, state: dict, learning_rate: float) -> UpdateTook | None:
     """Collect one rollout, make one update and advance the loop counters ``state`` by it.
 
     Args:
@@ -60,15 +59,13 @@ def learn_one_update(job: Job, counter: EpisodeCounter, state: dict,
         counter: the episode counter passed to ``learn`` as its callback (at ``state``'s counts).
         state: the loop counters (``update``, ``episodes``, ``successes``, ``decisions``, ``env_steps``,
             ``wall_seconds``), changed in place.
-        learning_rate: the update's step size (None: the model's own schedule).
+        learning_rate: the update's step size (``PPOConfig.learning_rate_at`` the episodes so far).
 
     Returns:
         What the update took, or None when a stop signal abandoned the rollout or the update (``state`` is
         unchanged and the counter is rewound to it).
     """
-    if learning_rate is not None:
-        set_learning_rate(job.model, learning_rate)
-    job.model.stop_requested = counter.stop_requested  # DualClipPPO.train asks it before each gradient step
+    set_learning_rate(job.model, learning_rate)
     start = time.perf_counter()
     episodes_before, successes_before = counter.episodes, counter.successes
     steps_before = job.env_steps()

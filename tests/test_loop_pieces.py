@@ -41,7 +41,7 @@ class StandInModel:
                  stop_in_update=None) -> None:
         self.n_slots, self.n_steps, self.episode_len, self.stop_at = n_slots, n_steps, episode_len, stop_at
         self.stop_in_update = stop_in_update
-        self.stop_requested = None  # set by the loop before each learn call
+        self.stop_requested = None  # set by the loop while it runs
         self.update_abandoned = False
         self.num_timesteps = self._n_updates = self._episode_num = 0
         self.ep_info_buffer: deque = deque(maxlen=100)
