@@ -77,8 +77,8 @@ def dual_clip_fraction(ratio: th.Tensor, advantages: th.Tensor, dual_clip: float
 def clone_tensors(tree: Any) -> Any:
     """A copy of a state dict (nested dicts and lists) whose tensors are cloned, the other leaves shared.
 
-    ``DualClipPPO.train`` takes one such copy per update; on the Adam state of CG-MARL's HCT policy (about 90k
-    parameters, one thread) it took 2.3 ms against ``copy.deepcopy``'s 13 ms, next to an update of ~4 s.
+    ``DualClipPPO.train`` takes one such copy per update, so it copies the tensors and nothing else (no
+    ``copy.deepcopy`` of every Python object in the tree).
     """
     if isinstance(tree, th.Tensor):
         return tree.detach().clone()
