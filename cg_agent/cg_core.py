@@ -257,6 +257,15 @@ class CGCore:
         need = np.minimum(nxt, self.sim.max_cycles) - s
         return np.where(in_head, 0, need)
 
+    def decisions_per_episode(self) -> int:
+        """Decisions in an episode that runs to ``max_cycles``: ``head_start_moves`` at each of the first
+        ``head_start_steps`` env steps, then one at every multiple of ``t_deg`` from ``head_start_steps`` on,
+        before ``max_cycles`` (the schedule of ``steps_until_next_decision``; HCT: 17 at ``t_deg = 25``, 21 at
+        15; AII: 42). The rollout length ``ppo.n_steps`` that holds one full episode per slot."""
+        cfg, horizon = self.config, int(self.sim.max_cycles)
+        first = -(-cfg.head_start_steps // cfg.t_deg) * cfg.t_deg  # first multiple of t_deg at or after it
+        return min(cfg.head_start_steps, horizon) * cfg.head_start_moves + len(range(first, horizon, cfg.t_deg))
+
     def agent_actions(self, sim, slots: np.ndarray | None = None) -> np.ndarray:
         """Per-agent actions of the cluster-action for ``sim`` (the full core or a subset over ``slots``)."""
         cluster_of = self.graph.cluster_of if slots is None else self.graph.cluster_of[slots]

@@ -187,6 +187,20 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_ablation(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from cg_agent.ablation import Budget, ablation
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file, not a directory")
+    records = ablation([Path(p) for p in args.runs], out, Budget(args.at_episodes, args.at_minutes))
+    print((out / "ablation.md").read_text(), end="")
+    print(f"wrote {args.out}/ablation.md, ablation.json, ablation_curves.png ({len(records)} tables)")
+    return 0
+
+
 def _sweep_command(args: argparse.Namespace) -> str:
     """The ``cg-agent sweep`` command line of ``args``, as recorded in ``sweep.json``."""
     import shlex
@@ -345,6 +359,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", default="cg_marl",
                    help="method every other is compared with by P(reference > method) (default: %(default)s)")
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("ablation", help="the paper's ablation table (mean +- sd, IQM with bootstrap 95%% CIs, "
+                       "trend against the paper's figures) and curves, from a sweep's runs")
+    p.add_argument("runs", nargs="+", help="sweep directories or run directories (searched for runs)")
+    p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--at-episodes", type=int, default=None,
+                   help="read every run at its last evaluation within N training episodes (default: at its end)")
+    p.add_argument("--at-minutes", type=float, default=None,
+                   help="read every run at its last evaluation within M minutes of training (default: at its end)")
+    p.set_defaults(func=_cmd_ablation)
 
     p = sub.add_parser("sweep", help="train a grid of settings x seeds as CG-MARL runs on Ray (skips finished "
                        "trials, resumes unfinished ones)",

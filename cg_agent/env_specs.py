@@ -14,6 +14,7 @@ per-env fact of the method layer lives here, so that ``cg_agent`` has no branch 
 | embedded train config | ``cg_agent/configs/aii.toml`` | ``cg_agent/configs/hct.toml`` | ours, paper values |
 | Gymnasium id | ``cg_agent/AII-CG-v0`` | ``cg_agent/HCT-CG-v0`` | ours |
 | env-specific cluster-actions | none | ``"escort"`` (``cluster_action_escort``) | ours, a prior, off by default |
+| paper's ablations (``cg-agent ablation``) | none | K {3,4,6,8,10} at t_deg 25; t_deg {5,10,15,25} at K 6 | paper |
 
 Importing this module does not import torch.
 """
@@ -39,6 +40,20 @@ SCHEDULE_FIELDS = ("n_clusters", "t_deg", "head_start_steps", "head_start_moves"
 
 
 @dataclass(frozen=True)
+class PaperAblation:
+    """One ablation the paper reports on a benchmark: one config field varied, the others held fixed."""
+
+    key: str
+    """The varied field, as ``--set`` / ``--grid`` name it (``"cg.n_clusters"``)."""
+    fixed: Mapping[str, Any]
+    """The fields held fixed while ``key`` varies (``{"cg.t_deg": 25}``), by the same names."""
+    paper_success: Mapping[int, float]
+    """The paper's success rate (0..1) for each value of ``key`` it ran."""
+    default: int
+    """The value of ``key`` in the paper's main setting: the cell the other cells are compared with."""
+
+
+@dataclass(frozen=True)
 class CGEnvSpec:
     """The Cooperation-Graph facts of one benchmark."""
 
@@ -57,6 +72,8 @@ class CGEnvSpec:
     cluster_actions: Mapping[str, ClusterAction] = dataclasses.field(default_factory=dict)
     """Cluster-actions that only make sense on this env (they read its core's own arrays), by name, on top of
     the registered ones every env has (``cg_agent.cluster_actions``)."""
+    ablations: tuple[PaperAblation, ...] = ()
+    """The paper's ablations on this env, which ``cg-agent ablation`` lays its table out by."""
 
     def __post_init__(self) -> None:
         missing = [k for k in SCHEDULE_FIELDS if k not in self.defaults]
@@ -90,6 +107,13 @@ HCT = CGEnvSpec(
     config="cg_agent:configs/hct.toml",
     gym_id="cg_agent/HCT-CG-v0",
     cluster_actions={"escort": escort},
+    # the paper's HCT ablation table (success rate; its K=6, t_deg=25 cell is in both ablations)
+    ablations=(
+        PaperAblation(key="cg.n_clusters", fixed={"cg.t_deg": 25}, default=6,
+                      paper_success={3: 0.0, 4: 0.268, 6: 0.9658, 8: 0.995, 10: 0.998}),
+        PaperAblation(key="cg.t_deg", fixed={"cg.n_clusters": 6}, default=25,
+                      paper_success={5: 0.779, 10: 0.906, 15: 0.9971, 25: 0.9658}),
+    ),
 )
 """HCT: cargos and their destinations as targets; one decision every 25 env steps."""
 

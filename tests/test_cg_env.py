@@ -92,7 +92,7 @@ def test_decision_schedule_of_a_full_length_episode(env_name, env_kwargs, expect
     times, _, info = play_episode(env, RandomAdjustments(seed=0), seed=3)
     assert env.core.sim.t[0] == env.core.sim.max_cycles  # the episode ran to its time limit
     assert times == expected
-    assert len(times) == {"aii": 42, "hct": 17}[env_name]
+    assert len(times) == {"aii": 42, "hct": 17}[env_name] == env.core.decisions_per_episode()
     assert info["is_success"] == (env_name == "aii")  # AII survives; random adjustments never deliver HCT
 
 
@@ -110,7 +110,16 @@ def test_decision_schedule_variants(schedule, expected, n_decisions):
     env = CGEnv(CGConfig(env="aii", env_kwargs=AII_NEVER_ENDS, **schedule))
     times, _, _ = play_episode(env, RandomAdjustments(seed=1), seed=0)
     assert times == expected
-    assert len(times) == n_decisions
+    assert len(times) == n_decisions == env.core.decisions_per_episode()
+
+
+@pytest.mark.parametrize("t_deg, n_decisions", [(5, 41), (10, 26), (15, 21), (25, 17), (200, 12)])
+def test_decisions_per_episode_is_the_hct_schedule_played(t_deg, n_decisions):
+    """The count the t_deg ablation's rollout lengths come from (12 head-start moves + one per t_deg)."""
+    env = CGEnv(CGConfig(env="hct", t_deg=t_deg))
+    times, _, _ = play_episode(env, RandomAdjustments(seed=2), seed=1)
+    assert env.core.sim.t[0] == env.core.sim.max_cycles
+    assert len(times) == n_decisions == env.core.decisions_per_episode()
 
 
 def test_reset_inside_the_head_start_starts_a_fresh_schedule():
