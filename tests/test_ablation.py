@@ -110,6 +110,8 @@ def test_additions_get_their_own_labelled_table(tmp_path):
 
 def test_unfinished_and_interrupted_runs_are_left_out_and_counted(tmp_path):
     k_cell(tmp_path, 6, 0, 0.5)
+    (tmp_path / "baseline").mkdir()  # another method's run beside them is not an ablation run: ignored
+    (tmp_path / "baseline" / "config.json").write_text(json.dumps({"env": "hct", "method": "mappo"}))
     k_cell(tmp_path, 6, 1, 1.0, finished=False)
     k_cell(tmp_path, 6, 2, 1.0, interrupted=True)
     _, tables = build_tables(find_runs([tmp_path]))
@@ -142,6 +144,7 @@ def test_cli_writes_the_table_json_and_curves(tmp_path, capsys):
     ("mixed_envs", "several envs"),
     ("protocols", "different numbers of episodes"),
     ("other_cells", "no hct run belongs to an ablation"),
+    ("baseline_only", "none of the 1 runs is a cg_marl run"),
 ])
 def test_clear_errors(tmp_path, case, message):
     if case == "aii":
@@ -155,6 +158,9 @@ def test_clear_errors(tmp_path, case, message):
         config = json.loads((run / "config.json").read_text())
         config["eval_episodes"] += 1
         (run / "config.json").write_text(json.dumps(config))
+    elif case == "baseline_only":
+        (tmp_path / "m").mkdir()
+        (tmp_path / "m" / "config.json").write_text(json.dumps({"env": "hct", "method": "mappo"}))
     elif case == "other_cells":
         make_run(tmp_path / "h", 0, [0.0], sets={"cg.n_clusters": 4, "cg.t_deg": 10})
     with pytest.raises(AblationError, match=message):
