@@ -7,8 +7,8 @@ the training VecEnv and how they evaluate; each hands this loop a ``Job`` and ge
 Each iteration calls SB3's ``learn`` for exactly one rollout of ``num_envs x n_steps`` samples and one update,
 records one ``progress.csv`` row, evaluates every ``eval_every`` updates (deterministic policy, fixed
 evaluation seeds) and checkpoints. Each update's step size is ``cfg.ppo.learning_rate_at`` the episodes
-before it, so a decay continues across a resume. It stops at an update boundary once the episode or
-wall-clock budget is reached, so a finished run holds whole updates only.
+and evaluations before it (both kept in the checkpoint), so a decay continues across a resume. It stops at an
+update boundary once the episode or wall-clock budget is reached, so a finished run holds whole updates only.
 
 A method's ``train`` goes through three steps, so that a bad start leaves nothing behind:
 ``prepare_run`` resolves and validates the whole config (and, on resume, checks the checkpoint exists); the
@@ -131,7 +131,8 @@ def run_loop(cfg, run: Path, job: Job, state: dict, resume: bool, progress: bool
     bar = ProgressBar(cfg, f"{job.method} {cfg.env}", state) if progress else None
     try:
         while not budget.spent(state) and stop.signum is None:
-            took = learn_one_update(job, counter, state, cfg.ppo.learning_rate_at(state["episodes"]))
+            took = learn_one_update(job, counter, state,
+                                    cfg.ppo.learning_rate_at(state["episodes"], state["eval_history"]))
             if took is None:  # a stop signal abandoned the rollout or the update: nothing of it is kept
                 break
             row = progress_row(state, took, job.model, job.extra_row())

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -37,6 +38,11 @@ class PPOConfig:
     """Finished training episodes at which the decay begins (used only with ``lr_final``)."""
     lr_decay_end: int = 0
     """Finished training episodes at which the rate reaches ``lr_final`` (> ``lr_decay_start``)."""
+    lr_decay_on_success: float | None = None
+    """With ``lr_final``: count ``lr_decay_start`` and ``lr_decay_end`` from the first periodic evaluation whose
+    success rate reaches this value (0 < x <= 1), not from the start of training, so that the decay waits for
+    each seed's own learning onset (an addition of ours, like the decay); None: from the start. Until that
+    evaluation the rate is ``learning_rate``."""
     n_steps: int = 42
     """Decisions collected per slot per update."""
     batch_size: int = 1792
@@ -76,6 +82,10 @@ class PPOConfig:
         if self.lr_final is None and (self.lr_decay_start or self.lr_decay_end):
             raise ValueError(f"ppo.lr_decay_start / ppo.lr_decay_end ({self.lr_decay_start} / {self.lr_decay_end}) "
                              "only apply with ppo.lr_final; set ppo.lr_final or leave them at 0")
+        check_real("ppo.lr_decay_on_success", self.lr_decay_on_success, 0.0, 1.0, low_open=True, optional=True)
+        if self.lr_final is None and self.lr_decay_on_success is not None:
+            raise ValueError(f"ppo.lr_decay_on_success ({self.lr_decay_on_success}) only applies with ppo.lr_final; "
+                             "set ppo.lr_final or leave it unset")
         check_int("ppo.n_steps", self.n_steps, 1)
         check_int("ppo.batch_size", self.batch_size, 2)  # SB3 normalises advantages per minibatch: >= 2 samples
         check_int("ppo.n_epochs", self.n_epochs, 1)
@@ -88,22 +98,42 @@ class PPOConfig:
         check_real("ppo.dual_clip", self.dual_clip, 1.0, low_open=True, optional=True)
         check_real("ppo.target_kl", self.target_kl, 0.0, low_open=True, optional=True)
 
-    SCHEDULE_FIELDS: ClassVar[tuple[str, ...]] = ("lr_final", "lr_decay_start", "lr_decay_end")
+    SCHEDULE_FIELDS: ClassVar[tuple[str, ...]] = ("lr_final", "lr_decay_start", "lr_decay_end", "lr_decay_on_success")
     """Fields the training loop applies between updates (``learning_rate_at``), not ``DualClipPPO`` arguments."""
 
-    def learning_rate_at(self, episodes: int) -> float:
+    def decay_origin(self, eval_history: Sequence[Mapping[str, Any]]) -> int | None:
+        """The episode count the decay's ``lr_decay_start`` / ``lr_decay_end`` are counted from.
+
+        Args:
+            eval_history: the run's periodic evaluations so far, oldest first (``episodes``,
+                ``eval/success_rate``), as the loop keeps them in every checkpoint.
+
+        Returns:
+            0 without ``lr_decay_on_success``; else the training episodes at the first evaluation whose success
+            reached it, or None while none has.
+        """
+        if self.lr_decay_on_success is None:
+            return 0
+        return next((int(e["episodes"]) for e in eval_history
+                     if float(e["eval/success_rate"]) >= self.lr_decay_on_success), None)
+
+    def learning_rate_at(self, episodes: int, eval_history: Sequence[Mapping[str, Any]] = ()) -> float:
         """The step size of the update that follows ``episodes`` finished training episodes.
 
         Args:
             episodes: finished training episodes so far (over resumes).
+            eval_history: the periodic evaluations so far (``decay_origin``; only read with
+                ``lr_decay_on_success``).
 
         Returns:
-            ``learning_rate`` before ``lr_decay_start``, ``lr_final`` from ``lr_decay_end`` on, linear between;
-            ``learning_rate`` always when ``lr_final`` is None.
+            ``learning_rate`` before ``lr_decay_start``, ``lr_final`` from ``lr_decay_end`` on, linear between
+            (episodes counted from ``decay_origin``); ``learning_rate`` always when ``lr_final`` is None, and
+            until the triggering evaluation with ``lr_decay_on_success``.
         """
-        if self.lr_final is None or episodes <= self.lr_decay_start:
+        origin = self.decay_origin(eval_history)
+        if self.lr_final is None or origin is None or episodes - origin <= self.lr_decay_start:
             return self.learning_rate
-        done = min(1.0, (episodes - self.lr_decay_start) / (self.lr_decay_end - self.lr_decay_start))
+        done = min(1.0, (episodes - origin - self.lr_decay_start) / (self.lr_decay_end - self.lr_decay_start))
         return self.learning_rate + done * (self.lr_final - self.learning_rate)
 
     def algorithm_kwargs(self) -> dict[str, Any]:

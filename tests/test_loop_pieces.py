@@ -124,6 +124,31 @@ def test_learning_rate_is_constant_then_linear_then_flat_in_episodes():
     assert "lr_final" not in ppo.algorithm_kwargs() and ppo.algorithm_kwargs()["learning_rate"] == 1e-3
 
 
+def test_an_evaluation_can_start_the_decay():
+    ppo = PPOConfig(learning_rate=1e-3, lr_final=1e-4, lr_decay_start=0, lr_decay_end=300, lr_decay_on_success=0.9)
+    history = [{"episodes": 100, "eval/success_rate": 0.5}, {"episodes": 200, "eval/success_rate": 0.95},
+               {"episodes": 300, "eval/success_rate": 0.85}]
+    assert ppo.decay_origin(history[:1]) is None and ppo.decay_origin(history) == 200  # the first to reach it
+    assert ppo.learning_rate_at(10**6, history[:1]) == 1e-3  # not triggered yet: constant, however late
+    assert ppo.learning_rate_at(200, history) == 1e-3
+    assert ppo.learning_rate_at(350, history) == pytest.approx(5.5e-4)  # 150 of the 300 episodes after 200
+    assert ppo.learning_rate_at(500, history) == pytest.approx(1e-4)
+    # an offset after the trigger: the decay waits lr_decay_start more episodes
+    late = PPOConfig(learning_rate=1e-3, lr_final=1e-4, lr_decay_start=100, lr_decay_end=400, lr_decay_on_success=0.9)
+    assert late.learning_rate_at(300, history) == 1e-3 and late.learning_rate_at(450, history) == pytest.approx(5.5e-4)
+    assert PPOConfig(learning_rate=1e-3, lr_final=1e-4, lr_decay_end=10).decay_origin(history[:1]) == 0
+
+
+def test_the_loop_starts_an_evaluation_triggered_decay_after_that_evaluation(tmp_path):
+    # 3 episodes per update; evaluations after every update score 0.5, 0.5, 1.0, ...: the third (after 9
+    # episodes) triggers, so the updates after 9 and 12 episodes decay over the 6 episodes from 9 on
+    model = StandInModel()
+    ppo = PPOConfig(learning_rate=1e-3, lr_final=1e-4, lr_decay_start=0, lr_decay_end=6, lr_decay_on_success=1.0)
+    run_loop(make_cfg(episodes=18, eval_every=1, ppo=ppo), tmp_path, make_job(model, [0.5, 0.5, 1.0, 0.5, 0.5, 0.5]),
+             fresh_state("aii"), resume=False, progress=False)
+    assert model.rates == pytest.approx([1e-3, 1e-3, 1e-3, 1e-3, 5.5e-4, 1e-4])  # after 0, 3, ..., 15 episodes
+
+
 def test_the_loop_gives_each_update_the_rate_of_the_episodes_before_it(tmp_path):
     # 3 slots finish an episode every 4 steps = one update: 3 episodes per update
     model = StandInModel()
