@@ -2,8 +2,10 @@
 
 Reads each run directory's ``eval.csv`` (the periodic deterministic evaluations) and prints one Markdown row
 per run: episodes and training minutes at which the evaluation success first reached each threshold, the
-best and last evaluation, and ``evaluate_1000.json`` when present. ``--png`` draws success against episodes
-(one line per run, one panel per ``--group``).
+best and last evaluation, ``evaluate_1000.json`` (the best checkpoint) and ``evaluate_1000_latest.json`` (the
+last one) when present. ``--windows A B ...`` adds the mean (and range) of the evaluations in each episode window
+[A, B), ..., [last edge, end of run): how settled a policy is, which one evaluation does not show. ``--png``
+draws success against episodes (one line per run).
 
 Usage::
 
@@ -33,16 +35,37 @@ def milestones(rows: list[dict[str, float]], thresholds: list[float]) -> dict[fl
     return out
 
 
+def window_means(rows: list[dict[str, float]], edges: list[float]) -> list[tuple[float, float, float] | None]:
+    """(mean, min, max) of ``eval/success_rate`` over the evaluations in each window ``[edges[i], edges[i+1])``
+    and ``[edges[-1], end)``, or None for a window without evaluations."""
+    out: list[tuple[float, float, float] | None] = []
+    for lo, hi in zip(edges, [*edges[1:], float("inf")], strict=True):
+        values = [r["eval/success_rate"] for r in rows if lo <= r["episodes"] < hi and "eval/success_rate" in r]
+        out.append((sum(values) / len(values), min(values), max(values)) if values else None)
+    return out
+
+
+def _edge(x: float) -> str:
+    return f"{x / 1000:g}k"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path, help="run directories (each with eval.csv)")
     parser.add_argument("--thresholds", type=float, nargs="+", default=[0.8, 0.9, 0.95])
     parser.add_argument("--png", type=Path, help="write the learning curves here")
     parser.add_argument("--title", default="evaluation success", help="figure title")
+    parser.add_argument("--windows", type=float, nargs="+", default=[], metavar="EPISODES",
+                        help="window edges in training episodes (ascending): mean evaluation per window")
     args = parser.parse_args()
+    pairs = list(zip(args.windows, args.windows[1:], strict=False))  # consecutive edges
+    if any(b <= a for a, b in pairs):
+        parser.error(f"--windows must ascend, got {args.windows}")
 
     header = ["run"] + [f"{t:.0%} at episodes (min)" for t in args.thresholds]
-    header += ["best eval", "last eval (episodes, min)", "1,000 evaluation episodes"]
+    header += [f"mean eval {_edge(a)}-{_edge(b)} (range)" for a, b in pairs]
+    header += [f"mean eval from {_edge(args.windows[-1])} (range)"] if args.windows else []
+    header += ["best eval", "last eval (episodes, min)", "1,000 evaluation episodes (best / latest checkpoint)"]
     print("| " + " | ".join(header) + " |")
     print("|" + "|".join("---" for _ in header) + "|")
     curves = {}
@@ -52,13 +75,16 @@ def main() -> None:
         cells = [str(run)]
         for hit in milestones(rows, args.thresholds).values():
             cells.append("not reached" if hit is None else f"{hit[0]:,.0f} ({hit[1]:.1f})")
+        for w in window_means(rows, args.windows) if args.windows else []:
+            cells.append("-" if w is None else f"{w[0]:.1%} ({w[1]:.1%}-{w[2]:.1%})")
         best = max((r.get("eval/success_rate", 0.0) for r in rows), default=float("nan"))
         last = rows[-1] if rows else {}
         cells.append(f"{best:.1%}")
         cells.append(f"{last.get('eval/success_rate', float('nan')):.1%} ({last.get('episodes', 0):,.0f}, "
                      f"{last.get('wall_seconds', 0) / 60:.1f})")
-        final = run / "evaluate_1000.json"
-        cells.append(f"{json.loads(final.read_text())['success_rate']:.1%}" if final.exists() else "-")
+        finals = [run / "evaluate_1000.json", run / "evaluate_1000_latest.json"]
+        cells.append(" / ".join(f"{json.loads(f.read_text())['success_rate']:.1%}" if f.exists() else "-"
+                                for f in finals))
         print("| " + " | ".join(cells) + " |")
 
     if args.png:
