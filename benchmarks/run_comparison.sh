@@ -8,7 +8,9 @@
 #
 # Each learning run is `cg-agent train|baseline ... --minutes MINUTES`. Rerunning the same command carries on
 # where a killed one stopped: finished runs are skipped, interrupted or unfinished ones are resumed from their
-# checkpoint (`--resume`), so the comparison can span several sessions.
+# checkpoint (`--resume`), so the comparison can span several sessions; a run killed before its first checkpoint
+# is moved aside (SEED_DIR becomes dead-start-SEED_DIR-DATE beside it, which compare does not pick up) and started
+# again.
 set -euo pipefail
 MINUTES=${1-12}
 AII_SEEDS=${2-0 1 2 3 4}
@@ -22,6 +24,12 @@ add_job() {  # run_dir command...: skip a finished run, resume a started one, el
   elif [ -d "$dir/checkpoints/latest" ]; then
     jobs+=("train --resume --run-dir $dir --minutes $MINUTES --no-progress")
   else
+    # a start killed (SIGKILL, power) before its first checkpoint leaves files but nothing to resume: keep them
+    # beside the run, not in its way; a live trainer's lock (flock on RUN/.lock) makes flock -n fail, and then
+    # the fresh start below is refused with the holder's pid instead
+    if [ -d "$dir" ] && [ -n "$(ls -A "$dir")" ] && flock -n "$dir/.lock" true; then
+      mv "$dir" "$(dirname "$dir")/dead-start-$(basename "$dir")-$(date +%Y%m%d-%H%M%S)"
+    fi
     jobs+=("$* --seed ${dir##*seed} --minutes $MINUTES --run-dir $dir --no-progress")
   fi
 }
