@@ -41,8 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from cg_agent.compare import PER_SEED_BELOW, CompareError, Run, load_run
+from cg_agent.compare import PER_SEED_BELOW, CompareError, Run, final_value, load_run
 from cg_agent.env_specs import PaperAblation, cg_spec
+from cg_agent.run_dir import RunDirError, read_config
 from cg_agent.run_setting import DEFAULT_SETTING, flat_config, setting_diff
 from cg_agent.stats import iqm_ci, iqm_ci_curves, probability_of_improvement_ci
 
@@ -127,9 +128,9 @@ def find_runs(paths: list[Path]) -> list[Path]:
 
 def _read_config(run: Path) -> dict:
     try:
-        return json.loads((run / "config.json").read_text())
-    except json.JSONDecodeError as exc:
-        raise AblationError(f"{run / 'config.json'} is corrupted: {exc}") from None
+        return read_config(run)
+    except RunDirError as exc:  # one error type for the command: its own
+        raise AblationError(str(exc)) from None
 
 
 def _finished(run: Path) -> bool:
@@ -239,10 +240,6 @@ def _load(run: Path) -> Run:
         raise AblationError(str(exc)) from None
 
 
-def _final(run: Run, key: str) -> float:
-    return float(run.evals[-1][key])
-
-
 def _mean_sd(values: np.ndarray) -> tuple[float, float | None]:
     return float(values.mean()), (float(values.std(ddof=1)) if values.size > 1 else None)
 
@@ -280,7 +277,7 @@ def table_rows(table: Table) -> list[dict[str, Any]]:
     """
     abl = table.ablation
     main = table.cells.get(abl.default)
-    main_success = None if main is None else [_final(r, "eval/success_rate") for r in main]
+    main_success = None if main is None else [final_value(r, "eval/success_rate") for r in main]
     rows = []
     for value in sorted(set(abl.paper_success) | set(table.cells) | set(table.unfinished)):
         runs = sorted(table.cells.get(value, []), key=lambda r: r.summary["seed"])
@@ -291,10 +288,10 @@ def table_rows(table: Table) -> list[dict[str, Any]]:
             rows.append({**row, "success": None, "return": None, "trend": "-"})
             continue
         for name, key in (("success", "eval/success_rate"), ("return", "eval/return")):
-            values = np.array([_final(r, key) for r in runs])
+            values = np.array([final_value(r, key) for r in runs])
             row[name], row[name + "_sd"] = _mean_sd(values)
             row[name + "_per_seed"] = {r.summary["seed"]: v for r, v in zip(runs, values.tolist(), strict=True)}
-        success = [_final(r, "eval/success_rate") for r in runs]
+        success = [final_value(r, "eval/success_rate") for r in runs]
         point, lo, hi = iqm_ci(success)
         row["success_iqm"], row["success_iqm_ci"] = point, [lo, hi]
         row["success_poi"] = (list(probability_of_improvement_ci(success, main_success))

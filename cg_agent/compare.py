@@ -109,7 +109,8 @@ def group_runs(paths: list[Path]) -> dict[Key, list[Run]]:
     return groups
 
 
-def _final(run: Run, key: str) -> float:
+def final_value(run: Run, key: str) -> float:
+    """``key`` (e.g. ``"eval/success_rate"``) at the run's last periodic evaluation."""
     return float(run.evals[-1][key])
 
 
@@ -138,13 +139,13 @@ def table_rows(groups: dict[Key, list[Run]], reference: str = "cg_marl") -> list
         row = {"env": env, "method": method, "setting": setting, "seeds": len(runs),
                "seed_list": [r.summary["seed"] for r in runs]}
         for name, key in (("success", "eval/success_rate"), ("return", "eval/return")):
-            values = np.array([_final(r, key) for r in runs])
+            values = np.array([final_value(r, key) for r in runs])
             row[name] = float(values.mean())
             row[name + "_sd"] = float(values.std(ddof=1)) if values.size > 1 else None
             point, lo, hi = iqm_ci(values)
             row[name + "_iqm"], row[name + "_iqm_ci"] = point, [lo, hi]
             row[name + "_per_seed"] = {r.summary["seed"]: v for r, v in zip(runs, values.tolist(), strict=True)}
-            row[name + "_poi"] = (list(probability_of_improvement_ci([_final(r, key) for r in ref_runs], values))
+            row[name + "_poi"] = (list(probability_of_improvement_ci([final_value(r, key) for r in ref_runs], values))
                                   if ref_runs else None)
         row["env_steps"] = float(np.mean([float(r.summary["env_steps"]) for r in runs]))
         row["episodes"] = float(np.mean([float(r.summary["episodes"]) for r in runs]))
@@ -244,7 +245,7 @@ def curves_png(groups: dict[Key, list[Run]], path: Path, n_grid: int = 100) -> N
                 if e != env:
                     continue
                 if all(_is_fixed(r) for r in runs):  # a floor or ceiling: one evaluation, drawn as a level
-                    level = iqm([_final(r, ykey) for r in runs])
+                    level = iqm([final_value(r, ykey) for r in runs])
                     value = f"{level:.0%}" if ykey == "eval/success_rate" else f"{level:.2f}"
                     ax.plot([0.0, x_end], [level, level], ls="--", lw=1, label=f"{name} (no training: {value})")
                     continue
