@@ -210,7 +210,7 @@ def _sweep_command(args: argparse.Namespace) -> str:
                         ("--config", args.config),
                         ("--seeds", args.seeds), ("--episodes", args.episodes), ("--minutes", args.minutes),
                         ("--sweep-dir", args.sweep_dir), ("--address", args.address),
-                        ("--max-concurrent", args.max_concurrent)):
+                        ("--max-concurrent", args.max_concurrent), ("--records", args.records)):
         if value is not None:
             words += [flag, str(value)]
     words += [w for g in args.grid for w in ("--grid", g)] + [w for s in args.set for w in ("--set", s)]
@@ -226,7 +226,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     spec = spec_from_args(args.env, args.grid, args.seeds, args.episodes, args.minutes, args.config, args.set,
                           file=args.file, method=args.method)
     summary = run_sweep(spec, Path(args.sweep_dir), address=args.address, max_concurrent=args.max_concurrent,
-                        progress=not args.no_progress, command=_sweep_command(args))
+                        progress=not args.no_progress, command=_sweep_command(args),
+                        records_dir=Path(args.records) if args.records else None)
     print(summary_markdown(summary["records"]), end="")
     print(f"{summary['done']} of {summary['trials']} trials done, {summary['failed']} failed; summary in "
           f"{args.sweep_dir}/sweep_summary.md and sweep_summary.json")
@@ -393,6 +394,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="join this Ray cluster (e.g. auto, or ray://HOST:10001) instead of starting a local Ray")
     p.add_argument("--max-concurrent", type=int, default=None,
                    help="trials at once (default: this machine's cores, or the cluster's CPUs)")
+    p.add_argument("--records", default=None, metavar="DIR",
+                   help="carry finished trials across machines: copy each finished trial's config, summary and "
+                   "CSVs to DIR/<cell>/seed<S>/, and first restore from DIR the finished trials the sweep "
+                   "directory lacks, which then count as done (commit DIR to go on from a fresh machine)")
     p.add_argument("--no-progress", action="store_true", help="one line per finished trial instead of a bar")
     p.set_defaults(func=_cmd_sweep)
 

@@ -9,13 +9,18 @@ Layout of ``SWEEP`` (``--sweep-dir``):
 | ``sweep_summary.json``, ``sweep_summary.md`` | every trial's status and final/best success; per-cell IQM |
 | ``errors/<cell>__seed<S>.txt`` | the traceback of a trial that failed |
 
+With ``records_dir`` (``--records DIR``) every finished trial's records are also copied to
+``DIR/<cell>/seed<S>/``, and restored from there where the sweep directory lacks them, so a sweep longer than
+one machine's life goes on from a committed ``DIR`` on a fresh machine (``cg_agent.sweep_records``).
+
 Each trial runs through ``cg_agent.train.train``, the code of ``cg-agent train`` and of its ``--resume``. What
 a trial needs is read from its run directory alone (``trial_plan``), so re-running a sweep, after a kill or
 with a larger budget, needs no bookkeeping of its own: an empty directory starts fresh; a run without a
 checkpoint (killed in its first update) starts over; a run whose latest checkpoint has spent the budget and
-whose ``summary.json`` matches it is done and skipped; any other run resumes from its latest checkpoint with
-the sweep's budget. Trials checkpoint after every update (``sweep_grid.SWEEP_DEFAULTS``) and checkpoints are
-atomic, so a sweep killed at any moment loses at most one update per trial. A directory holding a run of
+whose ``summary.json`` matches it is done and skipped; so is a directory holding only a finished run's records
+(config, summary, CSVs: ``--records``, ``cg_agent.sweep_records``); any other run resumes from its latest
+checkpoint with the sweep's budget. Trials checkpoint after every update (``sweep_grid.SWEEP_DEFAULTS``) and
+checkpoints are atomic, so a sweep killed at any moment loses at most one update per trial. A directory holding a run of
 another config is never touched: that trial fails and says so.
 
 Why Ray tasks and not Ray Tune: Tune owns its trials' state (its experiment directory, its own checkpoints
@@ -46,6 +51,7 @@ from cg_agent.run_lock import LOCK_NAME, RunLock
 from cg_agent.run_setting import flat_config
 from cg_agent.stats import iqm_ci
 from cg_agent.sweep_grid import SweepError, SweepSpec, Trial, expand
+from cg_agent.sweep_records import has_records, restore_records, save_records
 
 POLL_SECONDS = 2.0
 """How often the driver refreshes the progress display while trials run."""
@@ -83,7 +89,15 @@ def trial_plan(run: Path, config: dict[str, Any]) -> str:
         raise SweepError(f"{run} holds a run of another config ({listing}); remove it or use another --sweep-dir")
     ckpt = run / "checkpoints"
     if not (ckpt / "latest").exists() and not (ckpt / ".latest.old").exists():
-        return "restart"
+        if not has_records(run):
+            return "restart"  # killed before its first checkpoint
+        kept = _read_json(run / "summary.json") or {}
+        if Budget(config["episodes"], config["minutes"]).spent(kept):
+            return "done"  # a finished run's records without its checkpoints (``cg_agent.sweep_records``)
+        raise SweepError(f"{run} holds the records of a run that finished at {kept['episodes']} episodes, "
+                         f"{kept['wall_seconds'] / 60:.1f} min, without its checkpoints (a trial carried by "
+                         "--records): it cannot continue to this sweep's budget; remove that directory (and its "
+                         "copy in the records directory) to train the trial again")
     try:
         _, state = load_state(run, "latest")
     except RunDirError as exc:
@@ -315,7 +329,8 @@ def _import_ray():
 
 
 def run_sweep(spec: SweepSpec, sweep_dir: Path, address: str | None = None, max_concurrent: int | None = None,
-              progress: bool = True, command: str | None = None) -> dict[str, Any]:
+              progress: bool = True, command: str | None = None,
+              records_dir: Path | None = None) -> dict[str, Any]:
     """Run every trial of ``spec`` that is not done yet, at most ``max_concurrent`` at a time, on Ray.
 
     Args:
@@ -327,6 +342,8 @@ def run_sweep(spec: SweepSpec, sweep_dir: Path, address: str | None = None, max_
         progress: show the progress display on a terminal (else, or off a terminal, one line per finished
             trial on stderr).
         command: the command line, recorded in ``sweep.json``.
+        records_dir: where finished trials' records are kept across machines (``cg_agent.sweep_records``):
+            trials ``sweep_dir`` lacks are restored from it first, and every finished trial is copied there.
 
     Returns:
         The sweep's summary (also in ``sweep_summary.json``): per trial its status (``done``, ``failed``, or
@@ -345,6 +362,11 @@ def run_sweep(spec: SweepSpec, sweep_dir: Path, address: str | None = None, max_
     write_json_atomic(sweep_dir / "sweep.json", {"command": command, "spec": spec.to_dict(),
                                                  "trials": [t.name for t in trials]})
     records = [_record(t) for t in trials]
+    if records_dir is not None:
+        records_dir = records_dir.resolve()
+        restored = restore_records(records_dir, sweep_dir, [t.name for t in trials if t.config is not None])
+        if restored:
+            print(f"restored the records of {len(restored)} finished trial(s) from {records_dir}", file=sys.stderr)
     todo: list[tuple[Trial, dict]] = []
     for trial, record in zip(trials, records, strict=True):
         if trial.config is None:
@@ -357,6 +379,8 @@ def run_sweep(spec: SweepSpec, sweep_dir: Path, address: str | None = None, max_
             continue
         if plan == "done":
             _finish(record, sweep_dir / trial.name, "skipped")
+            if records_dir is not None:
+                save_records(sweep_dir, records_dir, trial.name)
         else:
             todo.append((trial, record))
     write_summary(sweep_dir, records)
@@ -366,14 +390,14 @@ def run_sweep(spec: SweepSpec, sweep_dir: Path, address: str | None = None, max_
             display.note(f"trial {r['trial']} failed: {r['error']}")
     try:
         if todo:
-            _run_on_ray(todo, records, sweep_dir, address, max_concurrent, display)
+            _run_on_ray(todo, records, sweep_dir, address, max_concurrent, display, records_dir)
     finally:
         display.close()
     return write_summary(sweep_dir, records)
 
 
 def _run_on_ray(todo: list[tuple[Trial, dict]], records: list[dict], sweep_dir: Path, address: str | None,
-                max_concurrent: int | None, display: _Display) -> None:
+                max_concurrent: int | None, display: _Display, records_dir: Path | None = None) -> None:
     ray = _import_ray()
     started_here = not ray.is_initialized()
     if started_here:
@@ -410,6 +434,8 @@ def _run_on_ray(todo: list[tuple[Trial, dict]], records: list[dict], sweep_dir: 
                     display.note(f"trial {trial.name} failed: {out['error']}")
                 else:
                     _finish(record, sweep_dir / trial.name, out["ran"])
+                    if records_dir is not None:
+                        save_records(sweep_dir, records_dir, trial.name)
                     stale = sweep_dir / "errors" / (trial.name.replace("/", "__") + ".txt")
                     stale.unlink(missing_ok=True)
                     if display.bar is None:

@@ -285,3 +285,69 @@ def local_ray():
 
 def test_tiny_grid_on_local_ray(tmp_path, local_ray):
     tiny_grid_scenario(tmp_path / "sweep")
+
+
+# ---------------------------------------------------------------- carrying finished trials by their records
+
+
+def test_trial_plan_of_a_records_only_directory(tmp_path):
+    (trial,) = expand(tiny_spec({"cg.n_clusters": [2]}, episodes=4))
+    cfg = trial.config
+    records = fake_trial_dir(tmp_path / "records", cfg, episodes=4, summary_updates=2)  # no checkpoint
+    assert trial_plan(records, cfg) == "done"
+    with pytest.raises(SweepError, match="finished at 4 episodes, 1.5 min, without its checkpoints"):
+        trial_plan(records, {**cfg, "episodes": 8})
+    interrupted = fake_trial_dir(tmp_path / "interrupted", cfg, episodes=4, summary_updates=2)
+    summary = json.loads((interrupted / "summary.json").read_text())
+    (interrupted / "summary.json").write_text(json.dumps({**summary, "interrupted": "SIGINT"}))
+    assert trial_plan(interrupted, cfg) == "restart"  # an interruption before the first checkpoint
+
+
+def test_records_carry_a_sweep_to_a_fresh_machine(tmp_path, monkeypatch, one_torch_thread):
+    from cg_agent.sweep_records import RECORD_FILES
+
+    monkeypatch.setattr("cg_agent.sweep._import_ray", lambda: InProcessRay())
+    spec = tiny_spec({"cg.n_clusters": [2, 3]}, episodes=2)
+    kept = tmp_path / "results" / "trials"
+    first = run_sweep(spec, tmp_path / "machine1", progress=False, records_dir=kept)
+    assert [r["ran"] for r in first["records"]] == ["fresh", "fresh"]
+    for t in expand(spec):
+        assert sorted(p.name for p in (kept / t.name).iterdir()) == sorted(RECORD_FILES)  # no checkpoints
+
+    def no_ray():
+        raise AssertionError("every trial is done: Ray must not be started")
+
+    monkeypatch.setattr("cg_agent.sweep._import_ray", no_ray)
+    second = run_sweep(spec, tmp_path / "machine2", progress=False, records_dir=kept)
+    assert [r["ran"] for r in second["records"]] == ["skipped", "skipped"]
+    assert ([r["final_success"] for r in second["records"]] == [r["final_success"] for r in first["records"]])
+    assert ([r["episodes"] for r in second["records"]] == [r["episodes"] for r in first["records"]])
+    run = tmp_path / "machine2" / expand(spec)[0].name
+    assert (run / "eval.csv").read_text() == (tmp_path / "machine1" / expand(spec)[0].name / "eval.csv").read_text()
+
+    # a larger budget cannot continue a run that has no checkpoint: each trial fails and says why
+    third = run_sweep(tiny_spec({"cg.n_clusters": [2, 3]}, episodes=50), tmp_path / "machine2", progress=False,
+                      records_dir=kept)
+    assert [r["status"] for r in third["records"]] == ["failed", "failed"]
+    assert "without its checkpoints" in third["records"][0]["error"]
+    assert sorted(p.name for p in (kept / expand(spec)[0].name).iterdir()) == sorted(RECORD_FILES)
+
+
+def test_cli_sweep_records_flag(tmp_path, monkeypatch, capsys):
+    from cg_agent.cli import main
+
+    spec = tiny_spec({"cg.n_clusters": [2]}, episodes=4)
+    (trial,) = expand(spec)
+    fake_trial_dir(tmp_path / "kept" / trial.name, trial.config, episodes=4, summary_updates=2, final=0.25)
+
+    def no_ray():
+        raise AssertionError("the carried trial is done: Ray must not be started")
+
+    monkeypatch.setattr("cg_agent.sweep._import_ray", no_ray)
+    argv = ["sweep", "--env", "aii", "--grid", "cg.n_clusters=2", "--episodes", "4", "--sweep-dir",
+            str(tmp_path / "s"), "--records", str(tmp_path / "kept"), "--no-progress"]
+    assert main(argv + [w for s in TINY for w in ("--set", s)]) == 0
+    assert "1 of 1 trials done" in capsys.readouterr().out
+    sweep_json = json.loads((tmp_path / "s" / "sweep.json").read_text())
+    assert f"--records {tmp_path / 'kept'}" in sweep_json["command"]
+    assert json.loads((tmp_path / "s" / trial.name / "summary.json").read_text())["final_eval_success_rate"] == 0.25
