@@ -2,9 +2,14 @@
 # The comparison (results/comparison/): every learning method on an equal wall-clock budget, the floors and
 # ceilings, then `cg-agent compare`. Two runs at a time (one core each on a 2-core box).
 #
-#   bash benchmarks/run_comparison.sh [MINUTES] [AII_SEEDS] [HCT_SEEDS] [OUT_ROOT]
+#   bash benchmarks/run_comparison.sh [MINUTES] [AII_SEEDS] [HCT_SEEDS] [OUT_ROOT] [RECORDS]
 #   defaults: 12 "0 1 2 3 4" "0 1 2 3 4" runs/comparison   (40 learning runs: about 4 hours on a 2-core box)
 #   the first comparison (committed in results/comparison/) was: 12 "0 1 2" "0 1"
+#
+# RECORDS (optional, e.g. results/comparison/runs) carries the comparison to a fresh machine without checkpoints:
+# each run that finishes has its config.json, summary.json, eval.csv and progress.csv copied to
+# RECORDS/<env>/<method>/seed<S>/, and runs that OUT_ROOT lacks are first restored from there (a finished run's
+# records are all the skip test and `cg-agent compare` read). Commit RECORDS, clone elsewhere, rerun.
 #
 # Each learning run is `cg-agent train|baseline ... --minutes MINUTES`. Rerunning the same command carries on
 # where a killed one stopped: finished runs are skipped, interrupted or unfinished ones are resumed from their
@@ -16,13 +21,45 @@ MINUTES=${1-12}
 AII_SEEDS=${2-0 1 2 3 4}
 HCT_SEEDS=${3-0 1 2 3 4}
 ROOT=${4-runs/comparison}
+RECORDS=${5-}
+export ROOT RECORDS
+RECORD_FILES="config.json summary.json eval.csv progress.csv"
+export RECORD_FILES
+finished() {  # run_dir: a summary that records no interruption
+  [ -f "$1/summary.json" ] && ! grep -q '"interrupted"' "$1/summary.json"
+}
+save_records() {  # run_dir: copy a finished run's records to RECORDS (written beside, then moved in)
+  local dir=$1 rel dst f
+  [ -n "$RECORDS" ] && finished "$dir" || return 0
+  rel=${dir#"$ROOT"/}; dst="$RECORDS/$rel"
+  rm -rf "$dst.tmp"; mkdir -p "$dst.tmp"
+  for f in $RECORD_FILES; do if [ -f "$dir/$f" ]; then cp "$dir/$f" "$dst.tmp/"; fi; done
+  rm -rf "$dst"; mv "$dst.tmp" "$dst"
+}
+restore_records() {  # run_dir: a finished run's records from RECORDS where OUT_ROOT holds nothing yet
+  local dir=$1 src f
+  [ -n "$RECORDS" ] || return 0
+  src="$RECORDS/${dir#"$ROOT"/}"
+  finished "$src" || return 0
+  if [ -d "$dir" ] && [ -n "$(ls -A "$dir")" ]; then return 0; fi
+  mkdir -p "$dir"
+  for f in $RECORD_FILES; do if [ -f "$src/$f" ]; then cp "$src/$f" "$dir/"; fi; done
+}
+run_job() {  # "RUN_DIR ARGS...": cg-agent ARGS, then the run's records
+  local dir=${1%% *}
+  # shellcheck disable=SC2086  # ARGS are words by design (no spaces in paths, as in the job list)
+  cg-agent ${1#* } > /dev/null && save_records "$dir"
+}
+export -f finished save_records run_job
 jobs=()
 add_job() {  # run_dir command...: skip a finished run, resume a started one, else start it
   local dir=$1; shift
-  if [ -f "$dir/summary.json" ] && ! grep -q '"interrupted"' "$dir/summary.json"; then
+  restore_records "$dir"
+  if finished "$dir"; then
+    save_records "$dir"  # finished before RECORDS was given, or restored from it
     return
   elif [ -d "$dir/checkpoints/latest" ]; then
-    jobs+=("train --resume --run-dir $dir --minutes $MINUTES --no-progress")
+    jobs+=("$dir train --resume --run-dir $dir --minutes $MINUTES --no-progress")
   else
     # a start killed (SIGKILL, power) before its first checkpoint leaves files but nothing to resume: keep them
     # beside the run, not in its way; a live trainer's lock (flock on RUN/.lock) makes flock -n fail, and then
@@ -30,7 +67,7 @@ add_job() {  # run_dir command...: skip a finished run, resume a started one, el
     if [ -d "$dir" ] && [ -n "$(ls -A "$dir")" ] && flock -n "$dir/.lock" true; then
       mv "$dir" "$(dirname "$dir")/dead-start-$(basename "$dir")-$(date +%Y%m%d-%H%M%S)"
     fi
-    jobs+=("$* --seed ${dir##*seed} --minutes $MINUTES --run-dir $dir --no-progress")
+    jobs+=("$dir $* --seed ${dir##*seed} --minutes $MINUTES --run-dir $dir --no-progress")
   fi
 }
 add() {  # env seeds
@@ -44,16 +81,22 @@ add() {  # env seeds
 add aii "$AII_SEEDS"
 add hct "$HCT_SEEDS"
 if [ ${#jobs[@]} -gt 0 ]; then
-  printf '%s\n' "${jobs[@]}" | xargs -P 2 -I{} sh -c 'cg-agent {} > /dev/null'
+  printf '%s\n' "${jobs[@]}" | xargs -P 2 -I{} bash -c 'run_job "$1"' _ {}
 fi
 for env in aii hct; do
   for m in random random_cg; do
     for s in 0 1 2; do
-      [ -f "$ROOT/$env/$m/seed$s/summary.json" ] || cg-agent baseline $m --env $env --seed $s --run-dir $ROOT/$env/$m/seed$s > /dev/null
+      d=$ROOT/$env/$m/seed$s
+      restore_records "$d"
+      [ -f "$d/summary.json" ] || cg-agent baseline $m --env $env --seed $s --run-dir $d > /dev/null
+      save_records "$d"
     done
   done
   for m in scripted scripted_cg; do
-    [ -f "$ROOT/$env/$m/seed0/summary.json" ] || cg-agent baseline $m --env $env --run-dir $ROOT/$env/$m/seed0 > /dev/null
+    d=$ROOT/$env/$m/seed0
+    restore_records "$d"
+    [ -f "$d/summary.json" ] || cg-agent baseline $m --env $env --run-dir $d > /dev/null
+    save_records "$d"
   done
 done
 cg-agent compare $ROOT/*/*/seed* --out $ROOT/compare

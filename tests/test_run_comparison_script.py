@@ -63,3 +63,31 @@ def test_rerun_skips_resumes_and_restarts(tmp_path: Path) -> None:
     assert (dead.parent / moved[0] / "config.json").read_text() == "{}"
     assert (live / "config.json").exists()  # the locked run was left alone
     assert lines[-1].startswith("compare ") and "dead-start" not in lines[-1]
+
+
+def test_records_carry_the_comparison_to_a_fresh_machine(tmp_path: Path) -> None:
+    """With RECORDS, finished runs' small files go there and come back on a machine whose OUT_ROOT is empty."""
+    bin_dir, calls = tmp_path / "bin", tmp_path / "calls.txt"
+    bin_dir.mkdir()
+    stub = bin_dir / "cg-agent"  # a run that finishes: it leaves a config, a summary and a checkpoint
+    stub.write_text(f'#!/bin/sh\necho "$@" >> {calls}\nwhile [ $# -gt 0 ]; do\n'
+                    '  if [ "$1" = --run-dir ]; then mkdir -p "$2/checkpoints/latest"; echo "{}" > "$2/config.json"; '
+                    'echo \'{"episodes": 1}\' > "$2/summary.json"; fi\n  shift\ndone\n')
+    stub.chmod(0o755)
+    env = dict(os.environ, PATH=f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    records = tmp_path / "records"
+
+    def run(root: Path) -> list[str]:
+        calls.unlink(missing_ok=True)
+        subprocess.run(["bash", str(SCRIPT), "1", "0", "", str(root), str(records)], env=env, check=True,
+                       capture_output=True, timeout=60)
+        return calls.read_text().splitlines()
+
+    first = run(tmp_path / "machine1")
+    assert sum(" --minutes 1 " in line for line in first) == 4  # cg_marl and the three baselines on AII
+    kept = records / "aii" / "mappo" / "seed0"
+    assert sorted(p.name for p in kept.iterdir()) == ["config.json", "summary.json"]  # no checkpoints
+    assert (records / "aii" / "scripted_cg" / "seed0" / "summary.json").exists()  # the floors too
+    second = run(tmp_path / "machine2")
+    assert [line.split()[0] for line in second] == ["compare"]  # everything restored, nothing retrained
+    assert (tmp_path / "machine2" / "aii" / "mappo" / "seed0" / "summary.json").exists()
