@@ -132,7 +132,8 @@ def run_loop(cfg, run: Path, job: Job, state: dict, resume: bool, progress: bool
     try:
         while not budget.spent(state) and stop.signum is None:
             took = learn_one_update(job, counter, state,
-                                    cfg.ppo.learning_rate_at(state["episodes"], state["eval_history"]))
+                                    cfg.ppo.learning_rate_at(state["episodes"], state["eval_history"]),
+                                    cfg.ppo.ent_coef_at(state["episodes"], state["eval_history"]))
             if took is None:  # a stop signal abandoned the rollout or the update: nothing of it is kept
                 break
             row = progress_row(state, took, job.model, job.extra_row())

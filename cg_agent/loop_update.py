@@ -51,7 +51,8 @@ def set_learning_rate(model, learning_rate: float) -> None:
     model.lr_schedule = ConstantSchedule(learning_rate)
 
 
-def learn_one_update(job: Job, counter: EpisodeCounter, state: dict, learning_rate: float) -> UpdateTook | None:
+def learn_one_update(job: Job, counter: EpisodeCounter, state: dict, learning_rate: float,
+                     ent_coef: float | None = None) -> UpdateTook | None:
     """Collect one rollout, make one update and advance the loop counters ``state`` by it.
 
     Args:
@@ -60,12 +61,15 @@ def learn_one_update(job: Job, counter: EpisodeCounter, state: dict, learning_ra
         state: the loop counters (``update``, ``episodes``, ``successes``, ``decisions``, ``env_steps``,
             ``wall_seconds``), changed in place.
         learning_rate: the update's step size (``PPOConfig.learning_rate_at`` the episodes so far).
+        ent_coef: the update's entropy coefficient (``PPOConfig.ent_coef_at``); None leaves the model's.
 
     Returns:
         What the update took, or None when a stop signal abandoned the rollout or the update (``state`` is
         unchanged and the counter is rewound to it).
     """
     set_learning_rate(job.model, learning_rate)
+    if ent_coef is not None:
+        job.model.ent_coef = ent_coef  # read by the loss in DualClipPPO.train (and SB3's PPO.train)
     start = time.perf_counter()
     episodes_before, successes_before = counter.episodes, counter.successes
     steps_before = job.env_steps()

@@ -239,6 +239,7 @@ class DualClipPPO(PPO):
         self.logger.record("train/approx_kl", np.mean(approx_kl_divs))
         self.logger.record("train/clip_fraction", np.mean(clip_fractions))
         self.logger.record("train/dual_clip_fraction", np.mean(dual_fractions))
+        self.logger.record("train/ent_coef", float(self.ent_coef))  # changes with ``ppo.ent_final``
         self.logger.record("train/loss", loss.item())
         self.logger.record("train/explained_variance", explained_var)
         if hasattr(self.policy, "log_std"):

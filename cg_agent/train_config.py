@@ -34,15 +34,21 @@ class PPOConfig:
     """Step size at the end of a linear decay over training episodes (an addition of ours, not in the paper);
     None: ``learning_rate`` throughout. The rate is ``learning_rate`` until ``lr_decay_start`` episodes, falls
     linearly to ``lr_final`` at ``lr_decay_end`` and stays there (``PPOConfig.learning_rate_at``)."""
+    ent_final: float | None = None
+    """Entropy coefficient at the end of the same decay window as ``lr_final`` (an addition of ours, not in the
+    paper): ``ent_coef`` until ``lr_decay_start``, linearly to ``ent_final`` at ``lr_decay_end``, then constant
+    (``PPOConfig.ent_coef_at``). Either of ``lr_final`` / ``ent_final`` may be set alone. None: ``ent_coef``
+    throughout."""
     lr_decay_start: int = 0
-    """Finished training episodes at which the decay begins (used only with ``lr_final``)."""
+    """Finished training episodes at which the decay window begins (used only with ``lr_final`` / ``ent_final``)."""
     lr_decay_end: int = 0
-    """Finished training episodes at which the rate reaches ``lr_final`` (> ``lr_decay_start``)."""
+    """Finished training episodes at which the window ends: the rate is ``lr_final`` and the entropy coefficient
+    ``ent_final`` (> ``lr_decay_start``)."""
     lr_decay_on_success: float | None = None
-    """With ``lr_final``: count ``lr_decay_start`` and ``lr_decay_end`` from the first periodic evaluation whose
-    success rate reaches this value (0 < x <= 1), not from the start of training, so that the decay waits for
-    each seed's own learning onset (an addition of ours, like the decay); None: from the start. Until that
-    evaluation the rate is ``learning_rate``."""
+    """With ``lr_final`` or ``ent_final``: count ``lr_decay_start`` and ``lr_decay_end`` from the first periodic
+    evaluation whose success rate reaches this value (0 < x <= 1), not from the start of training, so that the
+    decay waits for each seed's own learning onset (an addition of ours, like the decay); None: from the start.
+    Until that evaluation the rate is ``learning_rate`` and the coefficient ``ent_coef``."""
     n_steps: int = 42
     """Decisions collected per slot per update."""
     batch_size: int = 1792
@@ -74,18 +80,20 @@ class PPOConfig:
             raise ValueError(f"ppo.normalize_advantage must be true or false, got {self.normalize_advantage!r}")
         check_real("ppo.learning_rate", self.learning_rate, 0.0, low_open=True)
         check_real("ppo.lr_final", self.lr_final, 0.0, low_open=True, optional=True)
+        check_real("ppo.ent_final", self.ent_final, 0.0, optional=True)
         check_int("ppo.lr_decay_start", self.lr_decay_start, 0)
         check_int("ppo.lr_decay_end", self.lr_decay_end, 0)
-        if self.lr_final is not None and not self.lr_decay_end > self.lr_decay_start:
-            raise ValueError(f"ppo.lr_final needs ppo.lr_decay_end > ppo.lr_decay_start (episodes), got "
+        decays = [f"ppo.{k}" for k in ("lr_final", "ent_final") if getattr(self, k) is not None]
+        if decays and not self.lr_decay_end > self.lr_decay_start:
+            raise ValueError(f"{' and '.join(decays)} need(s) ppo.lr_decay_end > ppo.lr_decay_start (episodes), got "
                              f"lr_decay_start={self.lr_decay_start}, lr_decay_end={self.lr_decay_end}")
-        if self.lr_final is None and (self.lr_decay_start or self.lr_decay_end):
+        if not decays and (self.lr_decay_start or self.lr_decay_end):
             raise ValueError(f"ppo.lr_decay_start / ppo.lr_decay_end ({self.lr_decay_start} / {self.lr_decay_end}) "
-                             "only apply with ppo.lr_final; set ppo.lr_final or leave them at 0")
+                             "only apply with ppo.lr_final or ppo.ent_final; set one or leave them at 0")
         check_real("ppo.lr_decay_on_success", self.lr_decay_on_success, 0.0, 1.0, low_open=True, optional=True)
-        if self.lr_final is None and self.lr_decay_on_success is not None:
-            raise ValueError(f"ppo.lr_decay_on_success ({self.lr_decay_on_success}) only applies with ppo.lr_final; "
-                             "set ppo.lr_final or leave it unset")
+        if not decays and self.lr_decay_on_success is not None:
+            raise ValueError(f"ppo.lr_decay_on_success ({self.lr_decay_on_success}) only applies with ppo.lr_final "
+                             "or ppo.ent_final; set one or leave it unset")
         check_int("ppo.n_steps", self.n_steps, 1)
         check_int("ppo.batch_size", self.batch_size, 2)  # SB3 normalises advantages per minibatch: >= 2 samples
         check_int("ppo.n_epochs", self.n_epochs, 1)
@@ -98,7 +106,8 @@ class PPOConfig:
         check_real("ppo.dual_clip", self.dual_clip, 1.0, low_open=True, optional=True)
         check_real("ppo.target_kl", self.target_kl, 0.0, low_open=True, optional=True)
 
-    SCHEDULE_FIELDS: ClassVar[tuple[str, ...]] = ("lr_final", "lr_decay_start", "lr_decay_end", "lr_decay_on_success")
+    SCHEDULE_FIELDS: ClassVar[tuple[str, ...]] = ("lr_final", "ent_final", "lr_decay_start", "lr_decay_end",
+                                                  "lr_decay_on_success")
     """Fields the training loop applies between updates (``learning_rate_at``), not ``DualClipPPO`` arguments."""
 
     def decay_origin(self, eval_history: Sequence[Mapping[str, Any]]) -> int | None:
@@ -130,11 +139,25 @@ class PPOConfig:
             (episodes counted from ``decay_origin``); ``learning_rate`` always when ``lr_final`` is None, and
             until the triggering evaluation with ``lr_decay_on_success``.
         """
-        origin = self.decay_origin(eval_history)
-        if self.lr_final is None or origin is None or episodes - origin <= self.lr_decay_start:
+        if self.lr_final is None:
             return self.learning_rate
-        done = min(1.0, (episodes - origin - self.lr_decay_start) / (self.lr_decay_end - self.lr_decay_start))
-        return self.learning_rate + done * (self.lr_final - self.learning_rate)
+        return self.learning_rate + self.decay_done(episodes, eval_history) * (self.lr_final - self.learning_rate)
+
+    def ent_coef_at(self, episodes: int, eval_history: Sequence[Mapping[str, Any]] = ()) -> float:
+        """The entropy coefficient of the update that follows ``episodes`` finished training episodes: ``ent_coef``
+        before the window, ``ent_final`` after it, linear within (as ``learning_rate_at``)."""
+        if self.ent_final is None:
+            return self.ent_coef
+        return self.ent_coef + self.decay_done(episodes, eval_history) * (self.ent_final - self.ent_coef)
+
+    def decay_done(self, episodes: int, eval_history: Sequence[Mapping[str, Any]] = ()) -> float:
+        """How far the decay window is gone after ``episodes`` training episodes: 0 before ``lr_decay_start``
+        (and until the triggering evaluation with ``lr_decay_on_success``), 1 from ``lr_decay_end`` on, linear
+        between (episodes counted from ``decay_origin``); 0 without any decay."""
+        origin = self.decay_origin(eval_history)
+        if self.lr_decay_end <= self.lr_decay_start or origin is None or episodes - origin <= self.lr_decay_start:
+            return 0.0
+        return min(1.0, (episodes - origin - self.lr_decay_start) / (self.lr_decay_end - self.lr_decay_start))
 
     def algorithm_kwargs(self) -> dict[str, Any]:
         """These values as keyword arguments of ``cg_agent.ppo.DualClipPPO`` (the schedule fields left out)."""

@@ -69,6 +69,7 @@ SET_CASES = [
     ("ppo.lr_final=0", "lr_final"), ("ppo.lr_final=1e-4", "lr_decay_end"), ("ppo.lr_decay_start=5", "lr_final"),
     ("ppo.lr_decay_end=-1", "lr_decay_end"), ("ppo.lr_decay_start=2.5", "lr_decay_start"),
     ("ppo.lr_decay_on_success=0.9", "lr_decay_on_success"), ("ppo.lr_decay_on_success=1.5", "lr_decay_on_success"),
+    ("ppo.ent_final=-0.01", "ent_final"), ("ppo.ent_final=0.01", "lr_decay_end"),
     ("ppo.target_kl=0", "target_kl"), ("ppo.target_kl=-1", "target_kl"), ("ppo.n_epoch=3", "ppo.n_epoch"),
     ("ppo=3", "ppo"), ("cg=3", "cg"), ("policy=3", "policy"), ("policy=\"wide\"", "policy"),
     ("ppo.n_epochs.x=1", "not a section"), ("n_envs=0", "n_envs"), ("n_envs=2.5", "n_envs"), ("n_envs=true", "n_envs"),

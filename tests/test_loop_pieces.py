@@ -48,6 +48,8 @@ class StandInModel:
         self.ep_success_buffer: deque = deque(maxlen=100)
         self.steps = 0
         self.rates: list[float] = []  # the step size each update was given (lr_schedule, as SB3's train reads it)
+        self.ent_coef = 0.05
+        self.ent_coefs: list[float] = []  # the entropy coefficient each update was given (as the loss reads it)
 
     def set_logger(self, logger) -> None:
         self.logger = logger
@@ -55,6 +57,7 @@ class StandInModel:
     def learn(self, total_timesteps, reset_num_timesteps, callback, progress_bar, log_interval):
         assert total_timesteps == self.n_slots * self.n_steps and not reset_num_timesteps
         self.rates.append(self.lr_schedule(1.0))
+        self.ent_coefs.append(self.ent_coef)
         callback.init_callback(self)
         for _ in range(self.n_steps):
             if self.stop_at is not None and self.steps == self.stop_at[1]:
@@ -147,6 +150,29 @@ def test_the_loop_starts_an_evaluation_triggered_decay_after_that_evaluation(tmp
     run_loop(make_cfg(episodes=18, eval_every=1, ppo=ppo), tmp_path, make_job(model, [0.5, 0.5, 1.0, 0.5, 0.5, 0.5]),
              fresh_state("aii"), resume=False, progress=False)
     assert model.rates == pytest.approx([1e-3, 1e-3, 1e-3, 1e-3, 5.5e-4, 1e-4])  # after 0, 3, ..., 15 episodes
+
+
+def test_the_entropy_coefficient_follows_the_same_window():
+    history = [{"episodes": 100, "eval/success_rate": 0.5}, {"episodes": 200, "eval/success_rate": 0.95}]
+    ppo = PPOConfig(ent_coef=0.05, ent_final=0.005, lr_decay_start=0, lr_decay_end=300, lr_decay_on_success=0.9)
+    assert ppo.ent_coef_at(10**6, history[:1]) == 0.05  # not triggered yet
+    assert ppo.ent_coef_at(350, history) == pytest.approx(0.0275)  # 150 of the 300 episodes after 200
+    assert ppo.ent_coef_at(500, history) == pytest.approx(0.005)
+    assert ppo.learning_rate_at(500, history) == ppo.learning_rate  # ent_final alone leaves the rate constant
+    assert PPOConfig(ent_coef=0.02).ent_coef_at(10**6) == 0.02  # no ent_final: constant
+    assert "ent_final" not in ppo.algorithm_kwargs() and ppo.algorithm_kwargs()["ent_coef"] == 0.05
+    both = PPOConfig(learning_rate=1e-3, lr_final=1e-4, ent_coef=0.05, ent_final=0.01, lr_decay_start=100,
+                     lr_decay_end=400)
+    assert (both.learning_rate_at(250), both.ent_coef_at(250)) == (pytest.approx(5.5e-4), pytest.approx(0.03))
+
+
+def test_the_loop_gives_each_update_the_entropy_coefficient_of_the_episodes_before_it(tmp_path):
+    model = StandInModel()
+    ppo = PPOConfig(ent_coef=0.05, ent_final=0.01, lr_decay_start=3, lr_decay_end=9)
+    run_loop(make_cfg(episodes=15, eval_every=100, ppo=ppo), tmp_path, make_job(model, [0.5]), fresh_state("aii"),
+             resume=False, progress=False)
+    assert model.ent_coefs == pytest.approx([0.05, 0.05, 0.03, 0.01, 0.01])  # after 0, 3, 6, 9, 12 episodes
+    assert model.rates == pytest.approx([ppo.learning_rate] * 5)
 
 
 def test_the_loop_gives_each_update_the_rate_of_the_episodes_before_it(tmp_path):
