@@ -51,7 +51,7 @@ from cg_agent.run_lock import LOCK_NAME, RunLock
 from cg_agent.run_setting import flat_config
 from cg_agent.stats import iqm_ci
 from cg_agent.sweep_grid import SweepError, SweepSpec, Trial, expand
-from cg_agent.sweep_records import has_records, restore_records, save_records
+from cg_agent.sweep_records import has_records, holds_a_run, restore_records, save_records
 
 POLL_SECONDS = 2.0
 """How often the driver refreshes the progress display while trials run."""
@@ -74,7 +74,7 @@ def trial_plan(run: Path, config: dict[str, Any]) -> str:
     Raises:
         SweepError: the directory holds something else than a run of this config, or a corrupted checkpoint.
     """
-    if not run.exists() or all(p.name == LOCK_NAME for p in run.iterdir()):
+    if not holds_a_run(run):
         return "fresh"
     try:
         saved = flat_config(_method_of(config).config_from_dict(read_config(run)).to_dict())

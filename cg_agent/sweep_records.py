@@ -41,8 +41,16 @@ def has_records(run: Path) -> bool:
             and {"updates", "episodes", "wall_seconds"} <= summary.keys())
 
 
-def _holds_a_run(run: Path) -> bool:
+def holds_a_run(run: Path) -> bool:
+    """Whether ``run`` exists and holds anything but its lock file (``cg_agent.run_lock``)."""
     return run.exists() and any(p.name != LOCK_NAME for p in run.iterdir())
+
+
+def _copy_files(src: Path, dst: Path) -> None:
+    """Copy ``src``'s record files that exist into the directory ``dst``."""
+    for name in RECORD_FILES:
+        if (src / name).is_file():
+            shutil.copy2(src / name, dst / name)
 
 
 def _copy_records(src: Path, dst: Path) -> None:
@@ -51,9 +59,7 @@ def _copy_records(src: Path, dst: Path) -> None:
     if tmp.exists():
         shutil.rmtree(tmp)
     tmp.mkdir(parents=True)
-    for name in RECORD_FILES:
-        if (src / name).is_file():
-            shutil.copy2(src / name, tmp / name)
+    _copy_files(src, tmp)
     if dst.exists():
         shutil.rmtree(dst)
     os.replace(tmp, dst)
@@ -68,12 +74,10 @@ def restore_records(records_dir: Path, sweep_dir: Path, names: list[str]) -> lis
     restored = []
     for name in names:
         src, dst = records_dir / name, sweep_dir / name
-        if not has_records(src) or _holds_a_run(dst):
+        if not has_records(src) or holds_a_run(dst):
             continue
         dst.mkdir(parents=True, exist_ok=True)
-        for file in RECORD_FILES:  # beside a lock file that may be there: copied file by file
-            if (src / file).is_file():
-                shutil.copy2(src / file, dst / file)
+        _copy_files(src, dst)  # beside a lock file that may be there, so file by file
         restored.append(name)
     return restored
 
