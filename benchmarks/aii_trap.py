@@ -1,0 +1,168 @@
+"""Why AII in the paper's setting (K=6, t_deg=5, +1/-1 only) gives a fresh controller nothing to learn from.
+
+    python benchmarks/aii_trap.py --episodes 1000 --out results/aii/trap.md
+
+Simple Cooperation-Graph controllers, each over the same seeded episodes (episode ``k`` seeded ``k``), built
+from two parts: a **head start** (the 15 decisions before the first env step) and a **continuation** (the 27
+decisions at t = 5, 10, ..., 135).
+
+* ``uniform``: what an untrained autoregressive policy does (its logits are near zero): each half is the
+  no-op or one of its valid sources, uniformly, then a destination other than the source, uniformly.
+* ``cover m``: scripted; it sizes five clusters to three hunters (as ``ScriptedCGAII``) and designates one
+  of them to each of the invaders ``0 .. m-1`` only (clusters on other invaders are parked on the gathering
+  point (0, 0, 0)). Which invaders those are is arbitrary: invader indices say nothing about who arrives
+  first.
+* ``no-op``: every half a no-op. ``eps e``: a ``uniform`` decision with probability ``e``, else the no-op.
+
+For each: success, the loss time (env steps), and ``G0``, the discounted return PPO's first decision sees
+(``gamma ** d * r`` with ``d`` the index of the decision the final reward lands on; gamma = 0.99 per
+decision). Then, for the uniform head start held still, the loss time by how many invaders its graph covers.
+The numbers say where the learning signal is: a win needs all five invaders held, and a loss comes from the
+first invader nobody holds, so covering fewer than five barely moves the loss time (G0 changes by a few
+hundredths while every return stays -1).
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+import numpy as np
+
+from cg_agent.cg_core import CGConfig
+from cg_agent.evaluation import evaluate_controller
+from cg_agent.scripted_cg import ScriptedCGAII
+
+GAMMA = 0.99  # the paper's PPO gamma, per decision
+
+Part = Callable[..., np.ndarray]  # core -> (B, 4) adjustments
+
+
+def uniform_mu(core, rng: np.random.Generator) -> np.ndarray:
+    """``(B, 4)``: each half no-op or a valid source uniformly, then a destination other than the source."""
+    B, K, T = core.n_envs, core.n_clusters, core.n_targets
+    valid_ac, valid_cd = core.graph.valid_sources()  # (B, K), (B, T) bool
+    mu = np.zeros((B, 4), dtype=np.int64)
+    for half, valid, n in ((0, valid_ac, K), (2, valid_cd, T)):
+        weights = np.concatenate([np.ones((B, 1)), valid.astype(float)], axis=1)  # column 0: the no-op
+        draw = rng.random(B)[:, None] * weights.sum(1, keepdims=True)
+        choice = (np.cumsum(weights, axis=1) < draw).sum(1)  # 0 = no-op, s + 1 = source s
+        src = np.maximum(choice - 1, 0)
+        dst = (src + 1 + rng.integers(0, n - 1, B)) % n
+        mu[:, half] = np.where(choice > 0, src, 0)
+        mu[:, half + 1] = np.where(choice > 0, dst, 0)
+    return mu
+
+
+def cover_mu(core, m: int) -> np.ndarray:
+    """``(B, 4)``: clusters of three, one on each of the invaders ``0 .. m-1``, others parked."""
+    mu = ScriptedCGAII().act(core)  # its ACG half sizes the clusters; its CDG half is replaced below
+    graph, I, L = core.graph, core.sim.config.n_invaders, core.sim.config.n_landmarks  # noqa: E741
+    served = (graph.cluster_onehot() * (graph.counts() > 0)[:, :, None]).sum(1)  # (B, T) non-empty clusters
+    wanted = np.zeros(core.n_targets)
+    wanted[:m] = 1
+    short = served[:, :m] == 0  # (B, m) invaders still to cover
+    has_short = short.any(1)
+    # while an invader is short, take a cluster from any target with more than it should have (as the
+    # scripted controller); afterwards park the clusters left on other invaders at the gathering point
+    on_other_invader = served > wanted
+    on_other_invader[:, I:] = False
+    pull = np.where(has_short[:, None], served > wanted, on_other_invader)
+    has_src, src = pull.any(1), pull.argmax(1)
+    dst = np.where(has_short, short.argmax(1) if m else 0, I + L)  # I + L: the gathering point (0, 0, 0)
+    mu[:, 2] = np.where(has_src, src, 0)
+    mu[:, 3] = np.where(has_src, dst, 0)
+    return mu
+
+
+class TwoPart:
+    """A controller: ``head(core)`` during the head start, ``then(core)`` afterwards; records each slot's
+    invader coverage (designated hunters per invader, ``(B, I)``) at its first decision after the head start.
+    """
+
+    def __init__(self, head: Part, then: Part) -> None:
+        self.head, self.then = head, then
+        self.coverage: np.ndarray | None = None
+
+    def __call__(self, obs, core) -> np.ndarray:
+        in_head = core.sim.t == 0
+        if self.coverage is None and not in_head.any():
+            graph, I = core.graph, core.sim.config.n_invaders  # noqa: E741
+            self.coverage = np.einsum("bk,bkt->bt", graph.counts(), graph.cluster_onehot())[:, :I]
+        return np.where(in_head[:, None], self.head(core), self.then(core))
+
+
+def discounted_first_return(success: np.ndarray, lengths: np.ndarray, t_deg: int, head_moves: int) -> np.ndarray:
+    """``(E,)`` ``gamma ** d * r`` for end rewards ``r = +-1`` landing on decision ``d``."""
+    d = head_moves - 1 + (lengths - 1) // t_deg
+    return np.where(success, 1.0, -1.0) * GAMMA ** d
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=1000)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random decisions")
+    parser.add_argument("--out", default=None, help="also write the tables as Markdown to this path")
+    args = parser.parse_args()
+    cfg = CGConfig(env="aii")  # the embedded default: K=6, t_deg=5, +-1 reward
+    spec = cfg.resolved()
+    rng = np.random.default_rng(args.seed)
+
+    def rand(core) -> np.ndarray:
+        return uniform_mu(core, rng)
+
+    def noop(core) -> np.ndarray:
+        return np.zeros((core.n_envs, 4), dtype=np.int64)
+
+    def cover(m: int) -> Part:
+        return lambda core: cover_mu(core, m)
+
+    def eps(e: float) -> Part:
+        return lambda core: np.where((rng.random(core.n_envs) < e)[:, None], uniform_mu(core, rng), 0)
+
+    rows: list[tuple[str, str, Part, Part]] = [("uniform", "uniform", rand, rand), ("uniform", "no-op", rand, noop)]
+    rows += [(f"cover {m}", "no-op", cover(m), noop) for m in range(6)]
+    rows += [("cover 5", f"eps {e}", cover(5), eps(e)) for e in (0.02, 0.05, 0.1, 0.2)]
+    rows += [("cover 5", "uniform", cover(5), rand)]
+    lines = ["| head start | continuation | success | mean loss time (steps) | mean G0 |", "|---|---|---:|---:|---:|"]
+    held: TwoPart | None = None
+    held_summary = None
+    for head_name, then_name, head, then in rows:
+        ctrl = TwoPart(head, then)
+        s = evaluate_controller(ctrl, cfg, args.episodes, seed=0)
+        success, lengths = np.asarray(s.success), np.asarray(s.lengths)
+        g0 = discounted_first_return(success, lengths, spec.t_deg, spec.head_start_moves)
+        loss_time = f"{lengths[~success].mean():.1f}" if (~success).any() else "-"
+        lines.append(f"| {head_name} | {then_name} | {success.mean():.1%} | {loss_time} | {g0.mean():+.3f} |")
+        print(lines[-1], flush=True)
+        if (head_name, then_name) == ("uniform", "no-op"):
+            held, held_summary = ctrl, (success, lengths, g0)
+    assert held is not None and held.coverage is not None and held_summary is not None
+    success, lengths, g0 = held_summary
+    by = ["", "The uniform head start, then no-ops: episodes by the number of invaders with at least n designated "
+          "hunters after the head start.", "",
+          "| n | invaders covered | episodes | success | mean loss time (steps) | mean G0 |",
+          "|---:|---:|---:|---:|---:|---:|"]
+    for n in (2, 3):
+        covered = (held.coverage >= n).sum(1)
+        for c in range(held.coverage.shape[1] + 1):
+            sel = covered == c
+            if sel.any():
+                lost = sel & ~success
+                loss_time = f"{lengths[lost].mean():.1f}" if lost.any() else "-"
+                by.append(f"| {n} | {c} | {int(sel.sum())} | {success[sel].mean():.1%} | {loss_time} "
+                          f"| {g0[sel].mean():+.3f} |")
+    print("\n".join(by))
+    if args.out:
+        title = ["# AII in the paper's setting: where the learning signal is", "",
+                f"Command: `python benchmarks/aii_trap.py --episodes {args.episodes} --seed {args.seed} "
+                f"--out {args.out}`", "",
+                f"K = {spec.n_clusters}, t_deg = {spec.t_deg}, +1/-1 reward only; {args.episodes} episodes per row, "
+                "episode k seeded k. G0 = 0.99^d x r for the final reward r landing on decision d. See the "
+                "script's docstring for the controllers.", ""]
+        with open(args.out, "w") as f:
+            f.write("\n".join(title + lines + by) + "\n")
+
+
+if __name__ == "__main__":
+    main()
