@@ -2,25 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from cg_agent.cg_core import CGConfig, CGCore
 from cg_agent.evaluation import evaluate_controller
+from tests.helpers import benchmark_module
 
 
 @pytest.fixture(scope="module")
 def trap():
     """benchmarks/aii_trap.py as a module."""
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "aii_trap.py"
-    spec = importlib.util.spec_from_file_location("aii_trap", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_module("aii_trap")
 
 
 def _noop(core) -> np.ndarray:

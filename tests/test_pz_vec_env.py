@@ -6,9 +6,7 @@ install it)."""
 
 from __future__ import annotations
 
-import importlib.util
 import re
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -18,6 +16,7 @@ from pettingzoo import ParallelEnv
 from baselines.agent_obs import AgentDictObs
 from baselines.pz_vec_env import ParallelAgentVecEnv, action_map
 from baselines.spread_batched import BatchedSpreadVecEnv
+from tests.helpers import benchmark_module
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -358,12 +357,7 @@ def test_ppo_learns_on_the_tiny_env(critic, discrete):
 @pytest.fixture(scope="module")
 def spread():
     pytest.importorskip("mpe2")
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "positive_control_spread.py"
-    spec = importlib.util.spec_from_file_location("positive_control_spread", script)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_module("positive_control_spread")
 
 
 def test_spread_slots_truncation_and_state(spread):

@@ -7,9 +7,7 @@ control's config on it (and SB3's categorical policy on the discrete env)."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -18,6 +16,7 @@ import pytest
 from baselines.agent_obs import AgentDictObs
 from baselines.pz_vec_env import ParallelAgentVecEnv
 from baselines.spread_batched import MOVES, SPREAD_MODULES, BatchedSpreadVecEnv, import_mpe2_spread
+from tests.helpers import benchmark_module
 
 ATOL = 1e-5  # observations, rewards, terminal observations and states against mpe2 (float32 values)
 WORLD_ATOL = 1e-9  # positions and velocities against mpe2's world (float64)
@@ -47,12 +46,7 @@ def far_apart(venv):
 @pytest.fixture(scope="module")
 def script():
     """benchmarks/positive_control_spread.py as a module (its top level imports neither mpe2 nor torch)."""
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "positive_control_spread.py"
-    spec = importlib.util.spec_from_file_location("positive_control_spread", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return benchmark_module("positive_control_spread")
 
 
 # ----------------------------------------------------------------------------------------- without mpe2
