@@ -58,7 +58,7 @@ def cover_mu(core, m: int) -> np.ndarray:
     """``(B, 4)``: clusters of three, one on each of the invaders ``0 .. m-1``, others parked."""
     mu = ScriptedCGAII().act(core)  # its ACG half sizes the clusters; its CDG half is replaced below
     graph, I, L = core.graph, core.sim.config.n_invaders, core.sim.config.n_landmarks  # noqa: E741
-    served = (graph.cluster_onehot() * (graph.counts() > 0)[:, :, None]).sum(1)  # (B, T) non-empty clusters
+    served = graph.served()  # (B, T) non-empty clusters per target
     wanted = np.zeros(core.n_targets)
     wanted[:m] = 1
     short = served[:, :m] == 0  # (B, m) invaders still to cover

@@ -408,6 +408,17 @@ class CooperationGraph:
         onehot = self._cluster_of[:, :, None] == np.arange(self.n_clusters)
         return (onehot & self._active[:, :, None]).astype(np.float32)
 
+    def served(self) -> np.ndarray:
+        """Non-empty clusters (at least one active member) designated to each target.
+
+        Returns:
+            ``(B, T)`` int64.
+        """
+        T = self.n_targets
+        flat = (self._rows[:, None] * T + self._target_of).ravel()
+        weights = (self.counts() > 0).ravel().astype(np.float64)
+        return np.bincount(flat, weights, minlength=self.n_envs * T).reshape(self.n_envs, T).astype(np.int64)
+
     def cluster_onehot(self) -> np.ndarray:
         """Cluster -> target graph as one-hot rows.
 

@@ -56,7 +56,7 @@ class ScriptedCGAII:
         # spare clusters, K > n_invaders, may sit anywhere; a move that takes one still frees its target's
         # queue for the full cluster behind it at the next decision)
         counts = graph.counts()
-        served = (graph.cluster_onehot() * (counts > 0)[:, :, None]).sum(1)  # (B, T)
+        served = graph.served()  # (B, T)
         wanted = np.zeros(T)
         wanted[:I] = 1
         src, has_src = _first(served > wanted)

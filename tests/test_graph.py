@@ -177,6 +177,16 @@ def test_hand_worked_fifo() -> None:
         assert np.flatnonzero(before != graph.cluster_of[0]).tolist() == [expected]
 
 
+def test_served_counts_only_non_empty_clusters() -> None:
+    # K=3, T=3: clusters 0 and 1 on target 0, cluster 2 on target 2; cluster 1 empty, then agent 3 retired
+    graph = CooperationGraph(1, 4, 3, 3)
+    graph.set_init(np.array([0, 0, 2, 2]), np.array([0, 0, 2]))
+    graph.reset()
+    np.testing.assert_array_equal(graph.served(), [[1, 0, 1]])
+    graph.retire_agents(np.array([[False, False, True, True]]))
+    np.testing.assert_array_equal(graph.served(), [[1, 0, 0]])
+
+
 def test_overridden_agent_is_last_to_leave() -> None:
     graph = CooperationGraph(2, 6, 2, 3)
     graph.set_init(np.array([0, 0, 0, 1, 1, 1]), np.array([0, 1]))
