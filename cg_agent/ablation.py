@@ -46,6 +46,7 @@ from cg_agent.env_specs import PaperAblation, cg_spec
 from cg_agent.run_dir import RunDirError, read_config
 from cg_agent.run_setting import DEFAULT_SETTING, flat_config, setting_diff
 from cg_agent.stats import iqm_ci, iqm_ci_curves, probability_of_improvement_ci
+from cg_agent.sweep_records import has_records
 
 METHOD = "cg_marl"
 """The method the paper's ablations are of."""
@@ -133,14 +134,6 @@ def _read_config(run: Path) -> dict:
         raise AblationError(str(exc)) from None
 
 
-def _finished(run: Path) -> bool:
-    try:
-        summary = json.loads((run / "summary.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return False
-    return "interrupted" not in summary
-
-
 def _default_config(env: str) -> dict:
     from cg_agent.methods import get_method
 
@@ -221,7 +214,7 @@ def build_tables(run_dirs: list[Path], budget: Budget | None = None) -> tuple[st
             setting = ", ".join(other) if other else DEFAULT_SETTING
             table = tables.setdefault((i, setting), Table(abl, setting))
             value = int(flat[abl.key])
-            read = (budget or Budget()).read(_load(run)) if _finished(run) else None
+            read = (budget or Budget()).read(_load(run)) if has_records(run) else None
             if read is not None:
                 table.cells.setdefault(value, []).append(read)
             else:
