@@ -1,6 +1,6 @@
 """Why AII in the paper's setting (K=6, t_deg=5, +1/-1 only) gives a fresh controller nothing to learn from.
 
-    python benchmarks/aii_trap.py --episodes 1000 --out results/aii/trap.md
+    python benchmarks/aii_trap.py --episodes 1000 --out results/aii/trap.md [--run RUN ...]
 
 Simple Cooperation-Graph controllers, each over the same seeded episodes (episode ``k`` seeded ``k``), built
 from two parts: a **head start** (the 15 decisions before the first env step) and a **continuation** (the 27
@@ -19,13 +19,17 @@ For each: success, the loss time (env steps), and ``G0``, the discounted return 
 decision). Then, for the uniform head start held still, the loss time by how many invaders its graph covers.
 The numbers say where the learning signal is: a win needs all five invaders held, and a loss comes from the
 first invader nobody holds, so covering fewer than five barely moves the loss time (G0 changes by a few
-hundredths while every return stays -1).
+hundredths while every return stays -1). A least-squares slope of ``G0`` on the invaders covered gives that
+signal's size and the episodes it takes to see it; ``--run RUN`` (repeatable) sets a trained run's critic error
+(the root of its mean ``train/value_loss``) and its rollout episode length beside it.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
@@ -98,11 +102,45 @@ def discounted_first_return(success: np.ndarray, lengths: np.ndarray, t_deg: int
     return np.where(success, 1.0, -1.0) * GAMMA ** d
 
 
+def slope_and_se(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """Least-squares slope of ``y`` on ``x`` (both ``(E,)``) and its standard error, ``(nan, nan)`` if ``x`` is
+    constant or ``E < 3``."""
+    if len(x) < 3 or np.ptp(x) == 0:
+        return float("nan"), float("nan")
+    xc = x - x.mean()
+    slope = float(xc @ (y - y.mean()) / (xc @ xc))
+    resid = y - y.mean() - slope * xc
+    se = float(np.sqrt(resid @ resid / (len(x) - 2) / (xc @ xc)))
+    return slope, se
+
+
+def critic_row(run: Path) -> str:
+    """One Markdown row on a trained run's critic and episode length, from its ``progress.csv``.
+
+    ``train/value_loss`` is the mean squared error of the value head against its return targets on each
+    update, so its square root (averaged over the second half of the updates) is the size of the critic's
+    error that every advantage carries; ``rollout/ep_len_mean`` (decisions) shows whether the policy learnt to
+    delay the loss, which is what covering more invaders would do.
+    """
+    with (run / "progress.csv").open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if len(rows) < 10:
+        raise SystemExit(f"{run}: progress.csv has {len(rows)} updates; at least 10 are needed")
+    value = np.array([float(r["train/value_loss"]) for r in rows[len(rows) // 2:] if r["train/value_loss"]])
+    length = np.array([float(r["rollout/ep_len_mean"]) for r in rows])
+    tenth = max(1, len(rows) // 10)
+    return (f"| {run} | {len(rows)} | {rows[-1]['episodes']} | {np.sqrt(value.mean()):.4f} "
+            f"| {length[:tenth].mean():.2f} | {length[-tenth:].mean():.2f} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0, help="seed of the random decisions")
     parser.add_argument("--out", default=None, help="also write the tables as Markdown to this path")
+    parser.add_argument("--run", type=Path, action="append", default=[],
+                        help="a trained paper-setting AII run directory (repeatable): set its critic's error "
+                             "beside the signal's size")
     args = parser.parse_args()
     cfg = CGConfig(env="aii")  # the embedded default: K=6, t_deg=5, +-1 reward
     spec = cfg.resolved()
@@ -124,7 +162,8 @@ def main() -> None:
     rows += [(f"cover {m}", "no-op", cover(m), noop) for m in range(6)]
     rows += [("cover 5", f"eps {e}", cover(5), eps(e)) for e in (0.02, 0.05, 0.1, 0.2)]
     rows += [("cover 5", "uniform", cover(5), rand)]
-    lines = ["| head start | continuation | success | mean loss time (steps) | mean G0 |", "|---|---|---:|---:|---:|"]
+    lines = ["| head start | continuation | success | mean loss time (steps) | mean G0 | sd G0 |",
+             "|---|---|---:|---:|---:|---:|"]
     held: TwoPart | None = None
     held_summary = None
     for head_name, then_name, head, then in rows:
@@ -133,7 +172,8 @@ def main() -> None:
         success, lengths = np.asarray(s.success), np.asarray(s.lengths)
         g0 = discounted_first_return(success, lengths, spec.t_deg, spec.head_start_moves)
         loss_time = f"{lengths[~success].mean():.1f}" if (~success).any() else "-"
-        lines.append(f"| {head_name} | {then_name} | {success.mean():.1%} | {loss_time} | {g0.mean():+.3f} |")
+        lines.append(f"| {head_name} | {then_name} | {success.mean():.1%} | {loss_time} | {g0.mean():+.3f} "
+                     f"| {g0.std():.3f} |")
         print(lines[-1], flush=True)
         if (head_name, then_name) == ("uniform", "no-op"):
             held, held_summary = ctrl, (success, lengths, g0)
@@ -141,8 +181,8 @@ def main() -> None:
     success, lengths, g0 = held_summary
     by = ["", "The uniform head start, then no-ops: episodes by the number of invaders with at least n designated "
           "hunters after the head start.", "",
-          "| n | invaders covered | episodes | success | mean loss time (steps) | mean G0 |",
-          "|---:|---:|---:|---:|---:|---:|"]
+          "| n | invaders covered | episodes | success | mean loss time (steps) | mean G0 | sd G0 |",
+          "|---:|---:|---:|---:|---:|---:|---:|"]
     for n in (2, 3):
         covered = (held.coverage >= n).sum(1)
         for c in range(held.coverage.shape[1] + 1):
@@ -151,12 +191,27 @@ def main() -> None:
                 lost = sel & ~success
                 loss_time = f"{lengths[lost].mean():.1f}" if lost.any() else "-"
                 by.append(f"| {n} | {c} | {int(sel.sum())} | {success[sel].mean():.1%} | {loss_time} "
-                          f"| {g0[sel].mean():+.3f} |")
+                          f"| {g0[sel].mean():+.3f} | {g0[sel].std():.3f} |")
+    by += ["", "How strong that signal is: the least-squares slope of G0 on the number of invaders covered (by the "
+           "uniform head start, then no-ops), its standard error over these episodes, and how many such episodes "
+           "a slope this size needs to stand 2 standard errors clear of zero (n_2 = E (2 se / slope)^2).", "",
+           "| n | slope of G0 per invader covered | standard error | episodes for 2 se |", "|---:|---:|---:|---:|"]
+    for n in (2, 3):
+        slope, se = slope_and_se((held.coverage >= n).sum(1).astype(float), g0)
+        need = len(g0) * (2 * se / slope) ** 2 if slope else float("inf")
+        by.append(f"| {n} | {slope:+.4f} | {se:.4f} | {need:,.0f} |")
+    if args.run:
+        by += ["", "The critic of trained runs against that signal: the root of the mean value loss over each run's "
+               "second half of updates (the error every advantage carries), and the rollout episode length "
+               "(decisions) over its first and last tenth of updates.", "",
+               "| run | updates | episodes | critic RMS error | episode length, first tenth | last tenth |",
+               "|---|---:|---:|---:|---:|---:|"]
+        by += [critic_row(run) for run in args.run]
     print("\n".join(by))
     if args.out:
         title = ["# AII in the paper's setting: where the learning signal is", "",
                 f"Command: `python benchmarks/aii_trap.py --episodes {args.episodes} --seed {args.seed} "
-                f"--out {args.out}`", "",
+                f"--out {args.out}{''.join(f' --run {r}' for r in args.run)}`", "",
                 f"K = {spec.n_clusters}, t_deg = {spec.t_deg}, +1/-1 reward only; {args.episodes} episodes per row, "
                 "episode k seeded k. G0 = 0.99^d x r for the final reward r landing on decision d. See the "
                 "script's docstring for the controllers.", ""]

@@ -56,3 +56,27 @@ def test_discounted_first_return(trap):
     g = trap.discounted_first_return(np.array([True, False]), np.array([140, 55]), 5, 15)
     # the final reward lands on decision 14 + (L - 1) // 5
     np.testing.assert_allclose(g, [0.99 ** (14 + 27), -(0.99 ** (14 + 10))])
+
+
+def test_slope_and_se_match_a_least_squares_fit(trap):
+    rng = np.random.default_rng(1)
+    x = rng.integers(0, 5, 200).astype(float)
+    y = 0.01 * x + rng.normal(0, 0.05, 200)
+    slope, se = trap.slope_and_se(x, y)
+    fit = np.polyfit(x, y, 1)[0]
+    resid = y - np.polyval(np.polyfit(x, y, 1), x)
+    expected_se = np.sqrt(resid @ resid / 198 / ((x - x.mean()) ** 2).sum())
+    assert slope == pytest.approx(fit) and se == pytest.approx(expected_se)
+    assert all(np.isnan(trap.slope_and_se(np.ones(10), y[:10])))  # a constant x has no slope
+
+
+def test_critic_row_reads_the_value_loss_and_episode_length(trap, tmp_path):
+    rows = ["update,episodes,rollout/ep_len_mean,train/value_loss"]
+    rows += [f"{u},{u * 100},{25 + u / 10},{0.0004 if u > 10 else 1.0}" for u in range(1, 21)]
+    (tmp_path / "progress.csv").write_text("\n".join(rows) + "\n")
+    cells = [c.strip() for c in trap.critic_row(tmp_path).strip("|").split("|")]
+    # second half of the updates (11-20): value loss 0.0004 -> RMS 0.02; first / last two updates' lengths
+    assert cells[1:] == ["20", "2000", "0.0200", "25.15", "26.95"]
+    (tmp_path / "progress.csv").write_text("\n".join(rows[:5]) + "\n")
+    with pytest.raises(SystemExit, match="at least 10"):
+        trap.critic_row(tmp_path)
