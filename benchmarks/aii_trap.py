@@ -183,8 +183,8 @@ def main() -> None:
           "hunters after the head start.", "",
           "| n | invaders covered | episodes | success | mean loss time (steps) | mean G0 | sd G0 |",
           "|---:|---:|---:|---:|---:|---:|---:|"]
-    for n in (2, 3):
-        covered = (held.coverage >= n).sum(1)
+    covered_by = {n: (held.coverage >= n).sum(1) for n in (2, 3)}  # (E,) invaders with >= n hunters
+    for n, covered in covered_by.items():
         for c in range(held.coverage.shape[1] + 1):
             sel = covered == c
             if sel.any():
@@ -196,8 +196,8 @@ def main() -> None:
            "uniform head start, then no-ops), its standard error over these episodes, and how many such episodes "
            "a slope this size needs to stand 2 standard errors clear of zero (n_2 = E (2 se / slope)^2).", "",
            "| n | slope of G0 per invader covered | standard error | episodes for 2 se |", "|---:|---:|---:|---:|"]
-    for n in (2, 3):
-        slope, se = slope_and_se((held.coverage >= n).sum(1).astype(float), g0)
+    for n, covered in covered_by.items():
+        slope, se = slope_and_se(covered.astype(float), g0)
         need = len(g0) * (2 * se / slope) ** 2 if slope else float("inf")
         by.append(f"| {n} | {slope:+.4f} | {se:.4f} | {need:,.0f} |")
     if args.run:

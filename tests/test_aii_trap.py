@@ -63,8 +63,9 @@ def test_slope_and_se_match_a_least_squares_fit(trap):
     x = rng.integers(0, 5, 200).astype(float)
     y = 0.01 * x + rng.normal(0, 0.05, 200)
     slope, se = trap.slope_and_se(x, y)
-    fit = np.polyfit(x, y, 1)[0]
-    resid = y - np.polyval(np.polyfit(x, y, 1), x)
+    coef = np.polyfit(x, y, 1)
+    fit = coef[0]
+    resid = y - np.polyval(coef, x)
     expected_se = np.sqrt(resid @ resid / 198 / ((x - x.mean()) ** 2).sum())
     assert slope == pytest.approx(fit) and se == pytest.approx(expected_se)
     assert all(np.isnan(trap.slope_and_se(np.ones(10), y[:10])))  # a constant x has no slope
