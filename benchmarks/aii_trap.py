@@ -114,16 +114,17 @@ def slope_and_se(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return slope, se
 
 
-def critic_row(run: Path) -> str:
+def critic_row(run: Path, max_episodes: int | None = None) -> str:
     """One Markdown row on a trained run's critic and episode length, from its ``progress.csv``.
 
     ``train/value_loss`` is the mean squared error of the value head against its return targets on each
     update, so its square root (averaged over the second half of the updates) is the size of the critic's
     error that every advantage carries; ``rollout/ep_len_mean`` (decisions) shows whether the policy learnt to
-    delay the loss, which is what covering more invaders would do.
+    delay the loss, which is what covering more invaders would do. ``max_episodes`` reads only the updates
+    within that many training episodes, to set runs of different lengths side by side at one budget.
     """
     with (run / "progress.csv").open(newline="") as f:
-        rows = list(csv.DictReader(f))
+        rows = [r for r in csv.DictReader(f) if max_episodes is None or int(r["episodes"]) <= max_episodes]
     if len(rows) < 10:
         raise SystemExit(f"{run}: progress.csv has {len(rows)} updates; at least 10 are needed")
     value = np.array([float(r["train/value_loss"]) for r in rows[len(rows) // 2:] if r["train/value_loss"]])
@@ -141,6 +142,8 @@ def main() -> None:
     parser.add_argument("--run", type=Path, action="append", default=[],
                         help="a trained paper-setting AII run directory (repeatable): set its critic's error "
                              "beside the signal's size")
+    parser.add_argument("--run-episodes", type=int, default=None,
+                        help="read each --run only up to this many training episodes (one equal budget)")
     args = parser.parse_args()
     cfg = CGConfig(env="aii")  # the embedded default: K=6, t_deg=5, +-1 reward
     spec = cfg.resolved()
@@ -203,15 +206,18 @@ def main() -> None:
     if args.run:
         by += ["", "The critic of trained runs against that signal: the root of the mean value loss over each run's "
                "second half of updates (the error every advantage carries), and the rollout episode length "
-               "(decisions) over its first and last tenth of updates.", "",
+               "(decisions) over its first and last tenth of updates"
+               + (f", each run read up to {args.run_episodes:,} training episodes" if args.run_episodes else "")
+               + ".", "",
                "| run | updates | episodes | critic RMS error | episode length, first tenth | last tenth |",
                "|---|---:|---:|---:|---:|---:|"]
-        by += [critic_row(run) for run in args.run]
+        by += [critic_row(run, args.run_episodes) for run in args.run]
     print("\n".join(by))
     if args.out:
         title = ["# AII in the paper's setting: where the learning signal is", "",
                 f"Command: `python benchmarks/aii_trap.py --episodes {args.episodes} --seed {args.seed} "
-                f"--out {args.out}{''.join(f' --run {r}' for r in args.run)}`", "",
+                f"--out {args.out}{''.join(f' --run {r}' for r in args.run)}"
+                f"{f' --run-episodes {args.run_episodes}' if args.run_episodes else ''}`", "",
                 f"K = {spec.n_clusters}, t_deg = {spec.t_deg}, +1/-1 reward only; {args.episodes} episodes per row, "
                 "episode k seeded k. G0 = 0.99^d x r for the final reward r landing on decision d. See the "
                 "script's docstring for the controllers.", ""]

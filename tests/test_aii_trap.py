@@ -81,3 +81,11 @@ def test_critic_row_reads_the_value_loss_and_episode_length(trap, tmp_path):
     (tmp_path / "progress.csv").write_text("\n".join(rows[:5]) + "\n")
     with pytest.raises(SystemExit, match="at least 10"):
         trap.critic_row(tmp_path)
+
+
+def test_critic_row_reads_up_to_an_episode_budget(trap, tmp_path):
+    rows = ["update,episodes,rollout/ep_len_mean,train/value_loss"]
+    rows += [f"{u},{u * 100},25,{0.0004 if u <= 10 else 1.0}" for u in range(1, 41)]
+    (tmp_path / "progress.csv").write_text("\n".join(rows) + "\n")
+    cells = [c.strip() for c in trap.critic_row(tmp_path, max_episodes=2000).strip("|").split("|")]
+    assert cells[1:4] == ["20", "2000", "1.0000"]  # updates 1-20 read; their second half has value loss 1
