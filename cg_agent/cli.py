@@ -315,7 +315,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=methods, default=None, help="method (default cg_marl; on --resume: the run's)")
     p.add_argument("--env", choices=envs, default=None, help="benchmark (required for a new run)")
     _add_run_args(p, "the method's ENV.toml (cg_marl: cg_agent/configs/ENV.toml; embedded presets by name: "
-                  "aii_small (a small demo), aii, hct, hct_t15)",
+                  "aii_small (a small demo), aii, hct, hct_t15, hct_entdecay (an addition))",
                   "ppo.n_epochs=8 --set cg.t_deg=10", "runs/ENV/METHOD/seedS, runs/PRESET/... for a preset")
     p.add_argument("--gif", default=None, metavar="PATH",
                    help="after training, write an evaluation episode of the best checkpoint as a GIF (CG-MARL: "

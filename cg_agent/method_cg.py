@@ -112,6 +112,7 @@ def write_success_gif(method: Method, run: Path, path: str, tries: int = SUCCESS
 CG_MARL = cg_method(
     "cg_marl",
     "CG-MARL: dual-clip PPO with the attention policy adjusting the Cooperation Graph",
-    config_help="cg_agent/configs/ENV.toml; embedded presets by name: aii_small (a small demo), aii, hct, hct_t15",
+    config_help="cg_agent/configs/ENV.toml; embedded presets by name: aii_small (a small demo), aii, hct, hct_t15, "
+                "hct_entdecay (an addition)",
 )
 """The method of this package (``cg-agent train``'s default)."""

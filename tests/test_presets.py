@@ -61,3 +61,21 @@ def test_train_a_preset_then_write_a_gif(tmp_path, monkeypatch, capsys):
 
     with Image.open(gif) as image:
         assert image.format == "GIF" and image.n_frames > 5
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_hct_entdecay_is_the_recorded_addition_runs(seed):
+    """``--config hct_entdecay`` resolves to the config of each committed entropy-decay run (but its budget and
+    seed), so the three seeds in ``results/hct/cg_marl_entdecay_t25/`` are one flag away; it is labelled."""
+    recorded = json.loads((Path(__file__).parents[1] / "results/hct/cg_marl_entdecay_t25" / f"seed{seed}"
+                           / "config.json").read_text())
+    preset = load_config(None, "hct_entdecay", seed=seed, minutes=recorded["minutes"]).to_dict()
+    assert preset == recorded
+    assert preset["ppo"]["ent_final"] == 0.005 and preset["ppo"]["ent_coef"] == 0.05
+    assert config_file(None, "hct_entdecay").read_text().startswith("# ADDITION PRESET, not the paper's setting")
+    # everything but the decay is the paper-setting default of hct
+    default = load_config("hct", None, seed=seed, minutes=recorded["minutes"]).to_dict()
+    decay = {"ent_final", "lr_decay_on_success", "lr_decay_start", "lr_decay_end"}
+    assert {k: v for k, v in preset["ppo"].items() if k not in decay} == \
+        {k: v for k, v in default["ppo"].items() if k not in decay}
+    assert {k: v for k, v in preset.items() if k != "ppo"} == {k: v for k, v in default.items() if k != "ppo"}
