@@ -22,9 +22,11 @@ a fixed number of minibatches, so a run whose ``ppo.n_steps`` and ``ppo.batch_si
 own schedule (``examples/hct_ablation.toml``) is not labelled by them; any other rollout is.
 Interrupted or unfinished runs (no ``summary.json``, or one that records an interruption) are left out and
 counted in the table's notes. ``--at-episodes N`` / ``--at-minutes M`` read every run at one equal budget
-instead of at its end: its last evaluation at or before N training episodes / M minutes of training
-(``wall_seconds``); a run that stopped short of the budget is left out and counted, so longer runs can
-stand in for trials of a shorter budget and every cell is read at the same point. All runs must share one
+instead of at its end: its first evaluation at or past N training episodes / M minutes of training
+(``wall_seconds``), which is where a run given that budget ends (the loop stops after the update that
+reaches its budget, then evaluates), so a trial of budget M read at M is read at its end; a run that stopped
+short of the budget is left out and counted, so longer runs can stand in for trials of a shorter budget and
+every cell is read at the same point. All runs must share one
 evaluation protocol (the number of evaluation episodes).
 
 Outputs in ``--out``: ``ablation.md``, ``ablation.json`` (the tables' numbers) and ``ablation_curves.png``
@@ -62,7 +64,7 @@ class AblationError(ValueError):
 
 @dataclass(frozen=True)
 class Budget:
-    """Where each run is read: at its end (both None), or at its last evaluation within a budget."""
+    """Where each run is read: at its end (both None), or where a run given this budget would end."""
 
     episodes: int | None = None
     """Training episodes (> 0), or None."""
@@ -75,22 +77,29 @@ class Budget:
             if value is not None and not value > 0:
                 raise AblationError(f"--at-{name} must be > 0, got {value}")
 
+    def reached(self, episodes: float, minutes: float) -> bool:
+        """Whether a run at ``episodes`` training episodes and ``minutes`` of training has spent this budget
+        (either part, as the training loop's own budget: whichever is reached first)."""
+        return ((self.episodes is not None and episodes >= self.episodes) or
+                (self.minutes is not None and minutes >= self.minutes))
+
     def read(self, run: Run) -> Run | None:
-        """``run`` with its evaluations within the budget, or None when it stopped short of the budget."""
-        ends = {"episodes": float(run.summary["episodes"]), "minutes": float(run.summary["wall_seconds"]) / 60}
+        """``run`` with its evaluations up to the first one at or past the budget, or None when it stopped short.
+
+        That evaluation is where a run given this budget ends: the loop stops after the update that reaches
+        its budget and evaluates then (``cg_agent.loop_schedule``), so a run trained with this budget is read
+        at its end, and a longer run at the same point, or up to ``eval_every - 1`` updates later when no
+        periodic evaluation fell on that update.
+        """
         keep = []
         for e in run.evals:
-            if self.episodes is not None and float(e["episodes"]) > self.episodes:
-                break
-            if self.minutes is not None and float(e["wall_seconds"]) / 60 > self.minutes:
-                break
             keep.append(e)
-        short = ((self.episodes is not None and ends["episodes"] < self.episodes) or
-                 (self.minutes is not None and ends["minutes"] < self.minutes))
-        # a run that stopped short of the budget has no reading there (its own end may be before it)
-        if short or not keep:
-            return None
-        return Run(run.path, run.summary, keep, run.setting)
+            if self.reached(float(e["episodes"]), float(e["wall_seconds"]) / 60):
+                break
+        # a run none of whose evaluations reached the budget (it stopped short) has no reading there
+        at_budget = self.episodes is None and self.minutes is None or (
+            bool(keep) and self.reached(float(keep[-1]["episodes"]), float(keep[-1]["wall_seconds"]) / 60))
+        return Run(run.path, run.summary, keep, run.setting) if keep and at_budget else None
 
     def label(self) -> str:
         """``"at the end of each run"`` or ``"at 45 minutes of training"`` style text."""

@@ -366,9 +366,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+", help="sweep directories or run directories (searched for runs)")
     p.add_argument("--out", required=True, help="output directory")
     p.add_argument("--at-episodes", type=int, default=None,
-                   help="read every run at its last evaluation within N training episodes (default: at its end)")
+                   help="read every run where a run of N training episodes would end: its first evaluation at or "
+                   "past N (default: at its end)")
     p.add_argument("--at-minutes", type=float, default=None,
-                   help="read every run at its last evaluation within M minutes of training (default: at its end)")
+                   help="read every run where a run of M minutes of training would end: its first evaluation at or "
+                   "past M (default: at its end)")
     p.set_defaults(func=_cmd_ablation)
 
     p = sub.add_parser("sweep", help="train a grid of settings x seeds as CG-MARL runs on Ray (skips finished "

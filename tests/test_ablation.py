@@ -186,13 +186,17 @@ def test_a_budget_reads_every_run_at_the_same_point(tmp_path):
     for seed in range(3):
         make_run(tmp_path / "long" / f"seed{seed}", seed, [0.0, 0.2, 0.4, 1.0], sets=T15)
     make_run(tmp_path / "short" / "seed3", 3, [0.0, 0.9], sets=T15)  # ends at 1000 episodes
-    for budget, expected, left_out in ((Budget(episodes=2500), 0.4, 1), (Budget(minutes=1.5), 0.2, 1),
-                                       (Budget(episodes=1000), (0.2 * 3 + 0.9) / 4, 0), (Budget(), (3 + 0.9) / 4, 0)):
+    # read at the first evaluation at or past the budget, where a run given that budget ends; a run that
+    # ended before the budget is left out
+    for budget, expected, left_out in ((Budget(episodes=2500), 1.0, 1), (Budget(minutes=1.5), 0.4, 1),
+                                       (Budget(episodes=1000), (0.2 * 3 + 0.9) / 4, 0), (Budget(), (3 + 0.9) / 4, 0),
+                                       (Budget(episodes=2000), 0.4, 1), (Budget(episodes=3001), None, 4),
+                                       (Budget(episodes=2500, minutes=1.5), 0.4, 1)):  # whichever comes first
         _, tables = build_tables(find_runs([tmp_path]), budget)
         t15 = {r["value"]: r for r in table_rows(tables[0])}[15]
-        assert t15["success"] == pytest.approx(expected)
+        assert t15["success"] == (None if expected is None else pytest.approx(expected))
         assert t15["unfinished"] == left_out
-    _, tables = build_tables(find_runs([tmp_path]), Budget(episodes=2500))
+    _, tables = build_tables(find_runs([tmp_path]), Budget(minutes=1.5))
     t15 = {r["value"]: r for r in table_rows(tables[0])}[15]
     assert t15["episodes"] == 2000 and t15["minutes"] == 2.0  # where the runs were read
     with pytest.raises(AblationError, match="--at-minutes must be > 0"):
@@ -241,3 +245,20 @@ def test_the_example_sweep_file_is_the_paper_ablation_with_full_episode_rollouts
         core = CGCore(CGConfig.from_dict({"env": "hct", **t.config["cg"]}), n_envs=1)
         assert t.config["ppo"]["n_steps"] == core.decisions_per_episode()
         assert follows_rollout_rule(t.config, default)
+
+
+def test_a_trial_read_at_its_own_budget_is_read_at_its_end(tmp_path):
+    """A 3-minute trial ends with the update that crossed 180 s (here 180.4 s) and evaluates then: read at
+    ``--at-minutes 3`` it gives that final evaluation, as read at its end; a 4-minute run read at 3 minutes
+    gives its evaluation at 3 minutes."""
+    trial = make_run(tmp_path / "trial" / "seed0", 0, [0.0, 0.2, 0.4, 0.7], sets=T15)
+    rows = list(csv.DictReader((trial / "eval.csv").open()))
+    rows[-1]["wall_seconds"] = "180.4"
+    with (trial / "eval.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=EVAL_COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    make_run(tmp_path / "long" / "seed1", 1, [0.0, 0.2, 0.4, 0.9, 1.0], sets=T15)
+    for budget, expected in ((Budget(minutes=3), (0.7 + 0.9) / 2), (Budget(), (0.7 + 1.0) / 2)):
+        _, tables = build_tables(find_runs([tmp_path]), budget)
+        assert {r["value"]: r for r in table_rows(tables[0])}[15]["success"] == pytest.approx(expected)
