@@ -97,7 +97,7 @@ class Budget:
             if self.reached(float(e["episodes"]), float(e["wall_seconds"]) / 60):
                 break
         # a run none of whose evaluations reached the budget (it stopped short) has no reading there
-        at_budget = self.episodes is None and self.minutes is None or (
+        at_budget = (self.episodes is None and self.minutes is None) or (
             bool(keep) and self.reached(float(keep[-1]["episodes"]), float(keep[-1]["wall_seconds"]) / 60))
         return Run(run.path, run.summary, keep, run.setting) if keep and at_budget else None
 
