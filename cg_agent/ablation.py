@@ -91,15 +91,12 @@ class Budget:
         at its end, and a longer run at the same point, or up to ``eval_every - 1`` updates later when no
         periodic evaluation fell on that update.
         """
-        keep = []
-        for e in run.evals:
-            keep.append(e)
+        if self.episodes is None and self.minutes is None:
+            return run if run.evals else None
+        for i, e in enumerate(run.evals):
             if self.reached(float(e["episodes"]), float(e["wall_seconds"]) / 60):
-                break
-        # a run none of whose evaluations reached the budget (it stopped short) has no reading there
-        at_budget = (self.episodes is None and self.minutes is None) or (
-            bool(keep) and self.reached(float(keep[-1]["episodes"]), float(keep[-1]["wall_seconds"]) / 60))
-        return Run(run.path, run.summary, keep, run.setting) if keep and at_budget else None
+                return Run(run.path, run.summary, run.evals[: i + 1], run.setting)
+        return None  # no evaluation reached the budget: the run stopped short of it, no reading there
 
     def label(self) -> str:
         """``"at the end of each run"`` or ``"at 45 minutes of training"`` style text."""
