@@ -62,7 +62,7 @@ def main() -> None:
     if any(b <= a for a, b in pairs):
         parser.error(f"--windows must ascend, got {args.windows}")
 
-    header = ["run"] + [f"{t:.0%} at episodes (min)" for t in args.thresholds]
+    header = ["run"] + [f"{100 * t:g}% at episodes (min)" for t in args.thresholds]
     header += [f"mean eval {_edge(a)}-{_edge(b)} (range)" for a, b in pairs]
     header += [f"mean eval from {_edge(args.windows[-1])} (range)"] if args.windows else []
     header += ["best eval", "last eval (episodes, min)", "1,000 evaluation episodes (best / latest checkpoint)"]
