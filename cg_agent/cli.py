@@ -294,6 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cg-agent`` (one subparser per subcommand)."""
     from cg_agent.env_specs import cg_env_names
     from cg_agent.methods import method_names
+    from cg_agent.train_config import preset_help
     from cg_envs import env_names
 
     parser = _Parser(prog="cg-agent", description=__doc__.splitlines()[0])
@@ -315,7 +316,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=methods, default=None, help="method (default cg_marl; on --resume: the run's)")
     p.add_argument("--env", choices=envs, default=None, help="benchmark (required for a new run)")
     _add_run_args(p, "the method's ENV.toml (cg_marl: cg_agent/configs/ENV.toml; embedded presets by name: "
-                  "aii_small (a small demo), aii, hct, hct_t15, hct_entdecay (an addition))",
+                  f"{preset_help()})",
                   "ppo.n_epochs=8 --set cg.t_deg=10", "runs/ENV/METHOD/seedS, runs/PRESET/... for a preset")
     p.add_argument("--gif", default=None, metavar="PATH",
                    help="after training, write an evaluation episode of the best checkpoint as a GIF (CG-MARL: "

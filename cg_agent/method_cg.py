@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from cg_agent.methods import Method
+from cg_agent.train_config import preset_help
 
 if TYPE_CHECKING:
     from cg_agent.train_config import TrainConfig
@@ -112,7 +113,6 @@ def write_success_gif(method: Method, run: Path, path: str, tries: int = SUCCESS
 CG_MARL = cg_method(
     "cg_marl",
     "CG-MARL: dual-clip PPO with the attention policy adjusting the Cooperation Graph",
-    config_help="cg_agent/configs/ENV.toml; embedded presets by name: aii_small (a small demo), aii, hct, hct_t15, "
-                "hct_entdecay (an addition)",
+    config_help=f"cg_agent/configs/ENV.toml; embedded presets by name: {preset_help()}",
 )
 """The method of this package (``cg-agent train``'s default)."""

@@ -335,6 +335,21 @@ def preset_names() -> list[str]:
                   if str(f).endswith(".toml"))
 
 
+PRESET_LABELS = {"# DEMO PRESET": "a demo", "# ADDITION PRESET": "an addition"}
+"""First-line markers of the presets that are not the paper's setting, and the label ``--help`` gives them."""
+
+
+def preset_help() -> str:
+    """The embedded presets for ``--help``: each name, labelled when its file's first line marks it as a demo or
+    an addition (``PRESET_LABELS``), so a new preset file appears, and is labelled, without editing the CLI."""
+    out = []
+    for name in preset_names():
+        first = embedded_config_path("cg_agent", name).read_text(encoding="utf-8").split("\n", 1)[0]
+        label = next((lab for mark, lab in PRESET_LABELS.items() if first.startswith(mark)), None)
+        out.append(f"{name} ({label})" if label else name)
+    return ", ".join(out)
+
+
 def config_file(env: str | None, path: str | None) -> Path:
     """The config file a run reads: ``path`` (a TOML file, or the name of an embedded preset when no such file
     exists), or else the embedded default of ``env``.

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cg_agent.train_config import config_file, load_config, preset_names
+from cg_agent.train_config import config_file, load_config, preset_help, preset_names
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -27,6 +27,20 @@ def test_aii_small_is_a_labelled_demo():
     assert text.startswith("# DEMO PRESET, not the paper's setting")
     # the command line still wins over the preset
     assert load_config(None, "aii_small", ["cg.n_clusters=3"], episodes=5).episodes == 5
+
+
+def test_help_lists_every_preset_with_its_label(capsys):
+    """``--help`` names each embedded preset and labels the ones whose first line marks them as not the paper's."""
+    from cg_agent.cli import main
+
+    listed = dict((part.split(" (")[0], part) for part in preset_help().split(", "))
+    assert set(listed) == set(preset_names())
+    assert listed["aii_small"] == "aii_small (a demo)" and listed["hct_entdecay"] == "hct_entdecay (an addition)"
+    assert listed["aii"] == "aii" and listed["hct"] == "hct" and listed["hct_t15"] == "hct_t15"
+    with pytest.raises(SystemExit):
+        main(["train", "--help"])
+    shown = " ".join(capsys.readouterr().out.split())  # argparse wraps the help text
+    assert all(part in shown for part in listed.values())
 
 
 def test_a_file_wins_over_a_preset_name_and_env_is_needed_somewhere(tmp_path, monkeypatch):
