@@ -3,7 +3,8 @@
 A run's config is resolved in this order: the embedded file ``cg_agent/configs/<env>.toml`` (or ``--config
 FILE``), then each ``--set section.key=value`` (values parsed as TOML literals: ``ppo.n_epochs=8``,
 ``cg.cluster_action="arrive_together"``, ``ppo.dual_clip="none"``), then the command-line budget and seed.
-Unknown keys fail with the list of allowed ones.
+Unknown keys fail with the list of allowed ones. A file may start from another with ``base = "hct"`` (an embedded
+preset, or a TOML path relative to the file) and name only what it changes (``read_config_file``).
 """
 
 from __future__ import annotations
@@ -413,6 +414,73 @@ def config_data(env: str | None, path: str | None = None, overrides: list[str] |
     return data
 
 
+def _read_toml(file: Path) -> dict[str, Any]:
+    """One TOML file as a dict; every failure is a ``ValueError`` naming the file."""
+    if file.is_dir():
+        raise ValueError(f"config file {file} is a directory, not a TOML file")
+    try:
+        return tomllib.loads(file.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"config file {file} is not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"config file {file} is not a text (TOML) file") from None
+    except OSError as exc:
+        raise ValueError(f"cannot read config file {file}: {exc.strerror or exc}") from None
+
+
+def _merged(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    """``over`` laid on ``base``: tables merge key by key, any other value replaces the base's."""
+    out = dict(base)
+    for key, value in over.items():
+        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else value
+    return out
+
+
+def _base_path(file: Path, name: Any) -> Path:
+    """The file a ``base = NAME`` line of ``file`` names: a TOML path relative to ``file``'s folder, or else an
+    embedded CG-MARL preset (``preset_names()``).
+
+    Raises:
+        ValueError: ``NAME`` is not a string, or neither such a file nor a preset.
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"config file {file}: base must be a file path or a preset name (a string), got {name!r}")
+    local = file.parent / name
+    if local.is_file():
+        return local
+    if name in preset_names():
+        return embedded_config_path("cg_agent", name)
+    raise ValueError(f"config file {file}: base {name!r} is neither a file next to it nor an embedded preset "
+                     f"({preset_help()})")
+
+
+def read_config_file(file: Path) -> dict[str, Any]:
+    """A config file as a dict, its ``base`` chain resolved: a file with ``base = "hct"`` (an embedded preset, or
+    a TOML path relative to the file) starts from that config, and its own keys replace the base's (tables key
+    by key), so a variant names only what it changes. Reading a file only parses TOML; nothing in it is run.
+
+    Raises:
+        ValueError: invalid TOML, an unreadable file, a bad ``base``, or a cycle of bases.
+        FileNotFoundError: the file does not exist.
+    """
+    chain: list[Path] = []
+    layers: list[dict[str, Any]] = []
+    current: Path | None = file
+    while current is not None:
+        if current.resolve() in chain:
+            names = " -> ".join(str(p) for p in [*chain, current.resolve()])
+            raise ValueError(f"config files name each other as base in a cycle: {names}")
+        chain.append(current.resolve())
+        layer = _read_toml(current)
+        base = layer.pop("base", None)
+        layers.append(layer)
+        current = _base_path(current, base) if base is not None else None
+    data: dict[str, Any] = {}
+    for layer in reversed(layers):
+        data = _merged(data, layer)
+    return data
+
+
 def resolve_config_data(file: Path, overrides: list[str] | None, **top: Any) -> dict[str, Any]:
     """A TOML config file as a dict, with ``--set`` overrides applied, then ``top`` fields (None ignored).
 
@@ -420,16 +488,7 @@ def resolve_config_data(file: Path, overrides: list[str] | None, **top: Any) -> 
         ValueError: invalid TOML, or an override that descends into a non-section.
         FileNotFoundError: the file does not exist.
     """
-    if file.is_dir():
-        raise ValueError(f"config file {file} is a directory, not a TOML file")
-    try:
-        data = tomllib.loads(file.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"config file {file} is not valid TOML: {exc}") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"config file {file} is not a text (TOML) file") from None
-    except OSError as exc:
-        raise ValueError(f"cannot read config file {file}: {exc.strerror or exc}") from None
+    data = read_config_file(file)
     given = {k: v for k, v in top.items() if v is not None}  # what the command line names
     for key in ("env", "method"):  # what the command line names wins over the file
         if key in given:

@@ -93,3 +93,45 @@ def test_hct_entdecay_is_the_recorded_addition_runs(seed):
     assert {k: v for k, v in preset["ppo"].items() if k not in decay} == \
         {k: v for k, v in default["ppo"].items() if k not in decay}
     assert {k: v for k, v in preset.items() if k != "ppo"} == {k: v for k, v in default.items() if k != "ppo"}
+
+
+def test_a_config_file_can_start_from_a_base(tmp_path):
+    """``base = NAME`` starts from an embedded preset or a file next to it; the file's keys win, tables merge."""
+    mine = tmp_path / "mine.toml"
+    mine.write_text('base = "hct"\nenv = "hct"\n[ppo]\nn_epochs = 8\n')
+    cfg, hct = load_config(None, str(mine)).to_dict(), load_config("hct").to_dict()
+    assert cfg["ppo"]["n_epochs"] == 8 and cfg["ppo"]["ent_coef"] == hct["ppo"]["ent_coef"]
+    assert {k: v for k, v in cfg.items() if k != "ppo"} == {k: v for k, v in hct.items() if k != "ppo"}
+    # a chain of files, relative to each other; the nearest file wins, then --set over all of them
+    (tmp_path / "sub").mkdir()
+    top = tmp_path / "sub" / "top.toml"
+    top.write_text('base = "../mine.toml"\n[ppo]\nn_epochs = 2\n[cg]\nt_deg = 15\n')
+    cfg = load_config(None, str(top), ["cg.n_clusters=4"]).to_dict()
+    assert (cfg["ppo"]["n_epochs"], cfg["cg"]["t_deg"], cfg["cg"]["n_clusters"]) == (2, 15, 4)
+    assert cfg["cg"]["head_start_moves"] == hct["cg"]["head_start_moves"]
+    assert "base" not in cfg
+
+
+def test_the_derived_presets_name_only_what_they_change():
+    """``hct_t15`` and ``hct_entdecay`` are ``hct`` plus their own lines, so they cannot drift from it."""
+    hct = load_config("hct").to_dict()
+    t15 = load_config(None, "hct_t15").to_dict()
+    assert t15["cg"] == {**hct["cg"], "t_deg": 15}
+    assert t15["ppo"] == {**hct["ppo"], "n_steps": 21, "batch_size": 1344}
+    assert config_file(None, "hct_t15").read_text().count("\n") < 15
+
+
+@pytest.mark.parametrize("text, match", [
+    ('base = 3\n', "base must be a file path or a preset name"),
+    ('base = ""\n', "base must be a file path or a preset name"),
+    ('base = "no_such_preset"\n', r"neither a file next to it nor an embedded preset \(aii, aii_small"),
+    ('base = "loop.toml"\n', "in a cycle"),
+    ('base = "broken.toml"\n', "broken.toml is not valid TOML"),
+])
+def test_a_bad_base_is_a_clear_error(tmp_path, text, match):
+    (tmp_path / "loop.toml").write_text('base = "mine.toml"\n')
+    (tmp_path / "broken.toml").write_text("[ppo\n")
+    mine = tmp_path / "mine.toml"
+    mine.write_text('env = "hct"\n' + text)
+    with pytest.raises(ValueError, match=match):
+        load_config(None, str(mine))
