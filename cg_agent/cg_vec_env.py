@@ -37,6 +37,11 @@ class CGVecEnv(SharedCoreVecEnvMixin, VecEnv):
         self._actions: np.ndarray | None = None
         super().__init__(n_envs, self.core.observation_space, self.core.action_space)
 
+    @property
+    def max_cycles(self) -> int:
+        """The env's episode horizon in env steps: the observation's ``time`` is ``t / max_cycles``."""
+        return int(self.core.sim.max_cycles)
+
     # ------------------------------------------------------------------------------------------- VecEnv API
     def reset(self) -> dict[str, np.ndarray]:
         """Reset every slot, using the seeds given to ``seed()`` (if any) once."""

@@ -14,6 +14,9 @@ arrived"), ``train`` asks it before every gradient step and, when it answers Tru
 optimiser state back to before the update and returns with ``update_abandoned`` set. A Ctrl-C therefore
 waits for at most one minibatch, not a whole update (16 epochs over 512 episodes with the reference's
 settings), and the checkpoint the loop then writes holds the last finished update exactly.
+
+``env_step_discount`` (off by default) swaps SB3's rollout buffer for ``EnvStepDiscountBuffer``, whose GAE
+discounts by ``gamma`` per env step instead of per decision (``cg_agent.env_step_discount``).
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.utils import explained_variance
 from torch.nn import functional as F
 
+from cg_agent.env_step_discount import EnvStepDiscountBuffer
 from cg_agent.policy import CGAttentionPolicy
 
 
@@ -100,10 +104,15 @@ class DualClipPPO(PPO):
         *args: passed to ``PPO``.
         dual_clip: the dual bound ``c`` (> 1) applied to samples with negative advantage; ``None`` gives
             standard PPO. Saved and restored with the model.
+        env_step_discount: ``None`` (default): ``gamma`` per decision, SB3's GAE. A number: the env steps per
+            unit of the observation's ``time`` entry (the env's ``max_cycles``); ``gamma`` then applies per env
+            step between decisions (``EnvStepDiscountBuffer``; needs a Dict observation with ``time``).
         **kwargs: passed to ``PPO``.
 
     Raises:
-        ValueError: if ``dual_clip`` is not ``None`` and not a number > 1.
+        ValueError: if ``dual_clip`` is not ``None`` and not a number > 1; ``env_step_discount`` not ``None``
+            and not a number > 0, given with a ``rollout_buffer_class`` of the caller's, or with an observation
+            space without ``time``.
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
@@ -122,6 +131,7 @@ class DualClipPPO(PPO):
         env: Any,
         *args: Any,
         dual_clip: float | None = 3.0,
+        env_step_discount: float | None = None,
         **kwargs: Any,
     ) -> None:
         if dual_clip is not None:
@@ -129,7 +139,20 @@ class DualClipPPO(PPO):
                 raise ValueError(f"dual_clip must be a number > 1 or None (disabled), got {dual_clip!r}")
             dual_clip = float(dual_clip)
         self.dual_clip = dual_clip
+        if env_step_discount is not None:
+            if kwargs.get("rollout_buffer_class") is not None:
+                raise ValueError("env_step_discount brings its own rollout buffer; give no rollout_buffer_class")
+            kwargs["rollout_buffer_class"] = EnvStepDiscountBuffer
+            kwargs["rollout_buffer_kwargs"] = {**(kwargs.get("rollout_buffer_kwargs") or {}),
+                                               "time_scale": env_step_discount}
+        self.env_step_discount = env_step_discount
         super().__init__(policy, env, *args, **kwargs)
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        if isinstance(self.rollout_buffer, EnvStepDiscountBuffer):
+            # GAE needs the observation after the last decision: SB3 keeps it as _last_obs
+            self.rollout_buffer.next_observation = lambda: self._last_obs  # type: ignore[assignment]
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "stop_requested", "update_abandoned"]

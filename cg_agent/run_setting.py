@@ -13,7 +13,9 @@ already refuses runs of one env evaluated on different numbers of episodes.
 The default is today's embedded config of the run's method (``Method.config_data(env, None, [])``, resolved
 and validated the way a run's ``config.json`` was written), so a run made before a default changed shows that
 field as a difference, and a run made before a field existed shows it as ``key=<absent>`` (what the code of
-that time did there is not recorded, so it is not guessed): the row is labelled with what the run wrote.
+that time did there is not recorded, so it is not guessed): the row is labelled with what the run wrote. The
+exception is ``ADDED_FIELDS``: fields added with a default that does exactly what the code did before they
+existed, so a run without the key did that, and it is read as the default.
 """
 
 from __future__ import annotations
@@ -24,6 +26,11 @@ from typing import Any
 IGNORED_KEYS = frozenset({"env", "method", "seed", "episodes", "minutes", "eval_every", "eval_episodes",
                           "checkpoint_every", "torch_threads"})
 """Flattened config keys that do not make a different setting (bookkeeping, not what is learnt)."""
+
+ADDED_FIELDS = {"ppo.discount": "decision"}
+"""Flattened keys added after runs were made, each with the value that reproduces what the code did before it
+existed (``ppo.discount``: gamma per decision, SB3's GAE, the only discount there was); a run lacking the key is
+read with that value."""
 
 DEFAULT_SETTING = "default"
 """The setting of a run whose config equals its method's embedded default on its env."""
@@ -56,7 +63,8 @@ def setting_diff(config: dict[str, Any], default: dict[str, Any]) -> list[str]:
         ``["cg.n_clusters=5", "env_kwargs.reward_mode=\\"intercept_bonus\\""]``-style items; a key the run
         lacks shows as ``key=<absent>``.
     """
-    run, ref = flat_config(config), flat_config(default)
+    ref = flat_config(default)
+    run = {**{k: v for k, v in ADDED_FIELDS.items() if k in ref}, **flat_config(config)}
     keys = sorted(k for k in set(run) | set(ref) if k not in IGNORED_KEYS and run.get(k) != ref.get(k))
     return [f"{k}={_show(run[k]) if k in run else '<absent>'}" for k in keys]
 

@@ -38,10 +38,12 @@ def make_model(cfg: TrainConfig, env):
     from cg_agent.policy import CGAttentionPolicy
     from cg_agent.ppo import DualClipPPO
 
+    per_env_step = cfg.ppo.discount == "env_step"
     return DualClipPPO(
         CGAttentionPolicy,
         env,
         **cfg.ppo.algorithm_kwargs(),
+        env_step_discount=env.unwrapped.max_cycles if per_env_step else None,
         policy_kwargs=dataclasses.asdict(cfg.policy),  # every PolicyConfig field is a policy argument
         seed=cfg.seed,
         device="cpu",

@@ -25,6 +25,10 @@ SEED_MAX = 2**32 - 1
 """Largest run seed: SB3 seeds numpy's legacy global generator with it, which takes 32-bit seeds only."""
 
 
+DISCOUNTS = ("decision", "env_step")
+"""Allowed values of ``PPOConfig.discount``."""
+
+
 @dataclass
 class PPOConfig:
     """Hyper-parameters of the dual-clip PPO (``cg_agent.ppo.DualClipPPO``)."""
@@ -57,7 +61,12 @@ class PPOConfig:
     n_epochs: int = 4
     """Passes over each rollout (paper 16)."""
     gamma: float = 0.99
-    """Discount per decision."""
+    """Discount (per decision, or per env step with ``discount = "env_step"``)."""
+    discount: str = "decision"
+    """What ``gamma`` discounts: "decision" (SB3's GAE over controller decisions; TSD's skipped env steps are not
+    discounted) or "env_step" (a decision followed by ``k`` env steps before the next is discounted by
+    ``gamma ** k``: semi-MDP discounting, ``cg_agent.env_step_discount``). The paper gives gamma = 0.99 without
+    saying per what. The raw-action baselines decide at every env step, where the two are the same."""
     gae_lambda: float = 0.95
     """GAE lambda."""
     clip_range: float = 0.2
@@ -99,6 +108,8 @@ class PPOConfig:
         check_int("ppo.batch_size", self.batch_size, 2)  # SB3 normalises advantages per minibatch: >= 2 samples
         check_int("ppo.n_epochs", self.n_epochs, 1)
         check_real("ppo.gamma", self.gamma, 0.0, 1.0)
+        if self.discount not in DISCOUNTS:
+            raise ValueError(f"ppo.discount must be one of {list(DISCOUNTS)}, got {self.discount!r}")
         check_real("ppo.gae_lambda", self.gae_lambda, 0.0, 1.0)
         check_real("ppo.clip_range", self.clip_range, 0.0, low_open=True)
         check_real("ppo.ent_coef", self.ent_coef, 0.0)
@@ -163,7 +174,7 @@ class PPOConfig:
     def algorithm_kwargs(self) -> dict[str, Any]:
         """These values as keyword arguments of ``cg_agent.ppo.DualClipPPO`` (the schedule fields left out)."""
         kwargs = dataclasses.asdict(self)
-        for name in self.SCHEDULE_FIELDS:
+        for name in (*self.SCHEDULE_FIELDS, "discount"):  # discount: the model factory maps it (it needs the env)
             del kwargs[name]
         return kwargs
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from cg_agent.run_setting import ADDED_FIELDS
 from cg_agent.train_config import config_file, load_config, preset_help, preset_names
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -84,6 +85,9 @@ def test_hct_entdecay_is_the_recorded_addition_runs(seed):
     recorded = json.loads((Path(__file__).parents[1] / "results/hct/cg_marl_entdecay_t25" / f"seed{seed}"
                            / "config.json").read_text())
     preset = load_config(None, "hct_entdecay", seed=seed, minutes=recorded["minutes"]).to_dict()
+    for key, value in ADDED_FIELDS.items():  # fields added since these runs, read as the runs did them
+        section, name = key.split(".")
+        recorded[section].setdefault(name, value)
     assert preset == recorded
     assert preset["ppo"]["ent_final"] == 0.005 and preset["ppo"]["ent_coef"] == 0.05
     assert config_file(None, "hct_entdecay").read_text().startswith("# ADDITION PRESET, not the paper's setting")
