@@ -145,6 +145,17 @@ def test_the_config_field_is_validated_mapped_and_labelled(tmp_path):
     assert run_setting(cfg, "cg_marl", "aii") == 'ppo.discount="env_step"'
 
 
+def test_runs_made_before_a_field_existed_are_read_as_they_ran():
+    """The committed paper-setting AII run predates four fields: three of them did then what their default does
+    now, so they are not differences; the no-op bias's start did differ, so it still shows."""
+    import json
+    from pathlib import Path
+
+    cfg = json.loads((Path(__file__).parents[1] / "results/aii/cg_marl_paper_ar/seed0/config.json").read_text())
+    assert not {"discount", "lr_decay_start", "lr_decay_end"} & set(cfg["ppo"])
+    assert run_setting(cfg, "cg_marl", "aii") == "policy.noop_bias=<absent>"
+
+
 def test_on_the_cg_env_the_spans_are_the_tsd_schedule():
     """AII: 15 head-start moves at t = 0 (span 0 between them, 5 after the last), then one every 5 steps."""
     from cg_agent.cg_vec_env import CGVecEnv
