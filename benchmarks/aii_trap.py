@@ -1,6 +1,6 @@
 """Why AII in the paper's setting (K=6, t_deg=5, +1/-1 only) gives a fresh controller nothing to learn from.
 
-    python benchmarks/aii_trap.py --episodes 1000 --out results/aii/trap.md [--run RUN ...]
+    python benchmarks/aii_trap.py --episodes 1000 --out results/aii/trap.md [--discount env_step] [--run RUN ...]
 
 Simple Cooperation-Graph controllers, each over the same seeded episodes (episode ``k`` seeded ``k``), built
 from two parts: a **head start** (the 15 decisions before the first env step) and a **continuation** (the 27
@@ -16,6 +16,7 @@ decisions at t = 5, 10, ..., 135).
 
 For each: success, the loss time (env steps), and ``G0``, the discounted return PPO's first decision sees
 (``gamma ** d * r`` with ``d`` the index of the decision the final reward lands on; gamma = 0.99 per
+decision, or with ``--discount env_step`` per env step: ``gamma ** s * r`` with ``s`` the env step of that
 decision). Then, for the uniform head start held still, the loss time by how many invaders its graph covers.
 The numbers say where the learning signal is: a win needs all five invaders held, and a loss comes from the
 first invader nobody holds, so covering fewer than five barely moves the loss time (G0 changes by a few
@@ -96,10 +97,17 @@ class TwoPart:
         return np.where(in_head[:, None], self.head(core), self.then(core))
 
 
-def discounted_first_return(success: np.ndarray, lengths: np.ndarray, t_deg: int, head_moves: int) -> np.ndarray:
-    """``(E,)`` ``gamma ** d * r`` for end rewards ``r = +-1`` landing on decision ``d``."""
-    d = head_moves - 1 + (lengths - 1) // t_deg
-    return np.where(success, 1.0, -1.0) * GAMMA ** d
+def discounted_first_return(success: np.ndarray, lengths: np.ndarray, t_deg: int, head_moves: int,
+                            discount: str = "decision") -> np.ndarray:
+    """``(E,)`` return of the first decision for end rewards ``r = +-1`` after ``lengths`` env steps.
+
+    ``discount="decision"``: ``gamma ** d * r`` with ``d`` the index of the decision the reward lands on;
+    ``"env_step"`` (``ppo.discount``): ``gamma ** s * r`` with ``s`` the env step at which that decision is taken
+    (0 for the head start; the head start takes every move before the first env step).
+    """
+    k = (lengths - 1) // t_deg  # decision intervals after the head start before the one the reward lands in
+    power = head_moves - 1 + k if discount == "decision" else k * t_deg
+    return np.where(success, 1.0, -1.0) * GAMMA ** power
 
 
 def slope_and_se(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
@@ -142,6 +150,8 @@ def main() -> None:
     parser.add_argument("--run", type=Path, action="append", default=[],
                         help="a trained paper-setting AII run directory (repeatable): set its critic's error "
                              "beside the signal's size")
+    parser.add_argument("--discount", choices=("decision", "env_step"), default="decision",
+                        help="what gamma discounts in G0 (ppo.discount): per decision (default) or per env step")
     parser.add_argument("--run-episodes", type=int, default=None,
                         help="read each --run only up to this many training episodes (one equal budget)")
     args = parser.parse_args()
@@ -173,7 +183,7 @@ def main() -> None:
         ctrl = TwoPart(head, then)
         s = evaluate_controller(ctrl, cfg, args.episodes, seed=0)
         success, lengths = np.asarray(s.success), np.asarray(s.lengths)
-        g0 = discounted_first_return(success, lengths, spec.t_deg, spec.head_start_moves)
+        g0 = discounted_first_return(success, lengths, spec.t_deg, spec.head_start_moves, args.discount)
         loss_time = f"{lengths[~success].mean():.1f}" if (~success).any() else "-"
         lines.append(f"| {head_name} | {then_name} | {success.mean():.1%} | {loss_time} | {g0.mean():+.3f} "
                      f"| {g0.std():.3f} |")
@@ -216,11 +226,15 @@ def main() -> None:
     if args.out:
         title = ["# AII in the paper's setting: where the learning signal is", "",
                 f"Command: `python benchmarks/aii_trap.py --episodes {args.episodes} --seed {args.seed} "
-                f"--out {args.out}{''.join(f' --run {r}' for r in args.run)}"
+                f"--out {args.out}{f' --discount {args.discount}' if args.discount != 'decision' else ''}"
+                f"{''.join(f' --run {r}' for r in args.run)}"
                 f"{f' --run-episodes {args.run_episodes}' if args.run_episodes else ''}`", "",
                 f"K = {spec.n_clusters}, t_deg = {spec.t_deg}, +1/-1 reward only; {args.episodes} episodes per row, "
-                "episode k seeded k. G0 = 0.99^d x r for the final reward r landing on decision d. See the "
-                "script's docstring for the controllers.", ""]
+                "episode k seeded k. " + ("G0 = 0.99^d x r for the final reward r landing on decision d."
+                                          if args.discount == "decision" else
+                                          "G0 = 0.99^s x r for the final reward r landing on the decision taken at "
+                                          "env step s (gamma per env step, ppo.discount = \"env_step\").")
+                + " See the script's docstring for the controllers.", ""]
         with open(args.out, "w") as f:
             f.write("\n".join(title + lines + by) + "\n")
 

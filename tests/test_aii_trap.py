@@ -56,6 +56,9 @@ def test_discounted_first_return(trap):
     g = trap.discounted_first_return(np.array([True, False]), np.array([140, 55]), 5, 15)
     # the final reward lands on decision 14 + (L - 1) // 5
     np.testing.assert_allclose(g, [0.99 ** (14 + 27), -(0.99 ** (14 + 10))])
+    # per env step: the decision the reward lands on is taken at env step 5 * ((L - 1) // 5)
+    g = trap.discounted_first_return(np.array([True, False]), np.array([140, 55]), 5, 15, "env_step")
+    np.testing.assert_allclose(g, [0.99 ** 135, -(0.99 ** 50)])
 
 
 def test_slope_and_se_match_a_least_squares_fit(trap):
