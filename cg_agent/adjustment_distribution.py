@@ -20,6 +20,14 @@ are closed forms over at most ``S^2 + 1`` outcomes (``S <= 15`` here): no sampli
 A sampled no-op is written as ``src = dst = 0`` so that every action stays inside ``MultiDiscrete([K, K,
 T, T])``. ``mode()`` is the most probable outcome of each half (the joint argmax over no-op and all
 ``(s, d)`` pairs, not the greedy argmax of the source then of the destination).
+
+``noop="self_move"`` is the paper's own encoding instead (its ``mu``: a half whose destination equals its
+source does nothing): there is no explicit no-op choice (its source column is masked), every half picks a
+source and then a destination among all ``S`` (its own source included, the diagonal is not masked), and
+``p(s, s) = p_src(s) p_dst(s | s)`` for the ``S`` ways of doing nothing. Why it matters: the entropy bonus is
+largest for the uniform distribution over a half's outcomes, which gives the explicit no-op ``1 / (1 + S (S -
+1))`` (1/31 of the ACG half at K = 6, 1/211 of the CDG half at T = 15) and the self-move encoding ``1 / S``
+(1/6, 1/15), so with the explicit no-op the bonus pays the policy to stop holding the graph still.
 """
 
 from __future__ import annotations
@@ -31,27 +39,40 @@ from torch import nn
 #: Logit of an impossible choice. Finite so that log-probabilities and entropies stay finite.
 MASKED_LOGIT = -1e9
 
+NOOPS = ("explicit", "self_move")
+"""How a half does nothing: its own choice, or a move from a source to itself (the paper's ``mu``)."""
+
 
 class _Half:
     """One half (source-or-no-op, then destination given source) with its log-probability tables.
 
     Args:
         src_logits: (B, S + 1), index ``S`` is the no-op.
-        dst_logits: (B, S, S) conditional destination logits; the diagonal is masked here.
+        dst_logits: (B, S, S) conditional destination logits; the diagonal is masked here (explicit no-op).
+        self_move: the paper's encoding (module docstring): the no-op column is masked, the diagonal is not.
     """
 
-    def __init__(self, src_logits: th.Tensor, dst_logits: th.Tensor) -> None:
+    def __init__(self, src_logits: th.Tensor, dst_logits: th.Tensor, self_move: bool = False) -> None:
         S = dst_logits.shape[-1]
-        eye = th.eye(S, dtype=th.bool, device=dst_logits.device)
         self.n_sources = S
+        self.self_move = self_move
+        # self-move: no no-op column, except where every source is masked (no member left to move), where it is
+        # the only outcome, as in the explicit encoding
+        self.only_noop = (src_logits[:, :S] <= MASKED_LOGIT / 2).all(-1)  # (B,)
+        if self_move:
+            src_logits = src_logits.clone()
+            src_logits[:, S] = th.where(self.only_noop, 0.0, MASKED_LOGIT)
+        else:
+            dst_logits = dst_logits.masked_fill(th.eye(S, dtype=th.bool, device=dst_logits.device), MASKED_LOGIT)
         self.log_src = th.log_softmax(src_logits, dim=-1)  # (B, S + 1)
-        self.log_dst = th.log_softmax(dst_logits.masked_fill(eye, MASKED_LOGIT), dim=-1)  # (B, S, S)
+        self.log_dst = th.log_softmax(dst_logits, dim=-1)  # (B, S, S)
 
     def log_prob(self, src: th.Tensor, dst: th.Tensor) -> th.Tensor:
         """Log-probability of given ``(src, dst)`` pairs, (B,) int each. Returns (B,)."""
         rows = th.arange(src.shape[0], device=src.device)
         pair = self.log_src[rows, src] + self.log_dst[rows, src, dst]
-        return th.where(src == dst, self.log_src[:, self.n_sources], pair)
+        noop = (src == dst) & self.only_noop if self.self_move else src == dst
+        return th.where(noop, self.log_src[:, self.n_sources], pair)
 
     def entropy(self) -> th.Tensor:
         """Exact entropy of the half, (B,)."""
@@ -61,7 +82,7 @@ class _Half:
         return h_src + (p_src[:, : self.n_sources] * h_dst).sum(-1)
 
     def sample(self) -> tuple[th.Tensor, th.Tensor]:
-        """Draw ``(src, dst)``, (B,) each; a no-op comes out as ``(0, 0)``."""
+        """Draw ``(src, dst)``, (B,) each; an explicit no-op comes out as ``(0, 0)``."""
         choice = th.multinomial(self.log_src.exp(), 1).squeeze(-1)  # (B,) in [0, S]
         noop = choice == self.n_sources
         src = th.where(noop, th.zeros_like(choice), choice)
@@ -87,13 +108,21 @@ class AdjustmentDistribution(Distribution):
     Args:
         n_clusters: K.
         n_targets: T.
+        noop: ``"explicit"`` (a half's own no-op choice) or ``"self_move"`` (the paper's ``src == dst``; the
+            module docstring).
 
     The logits are produced by the policy's own heads (they need the graph tokens), so
     :meth:`proba_distribution_net` has no network to build and raises; use :meth:`proba_distribution`.
+
+    Raises:
+        ValueError: an unknown ``noop``.
     """
 
-    def __init__(self, n_clusters: int, n_targets: int) -> None:
+    def __init__(self, n_clusters: int, n_targets: int, noop: str = "explicit") -> None:
         super().__init__()
+        if noop not in NOOPS:
+            raise ValueError(f"noop must be one of {list(NOOPS)}, got {noop!r}")
+        self.noop = noop
         self.n_clusters = int(n_clusters)
         self.n_targets = int(n_targets)
         self.ac: _Half | None = None
@@ -121,8 +150,9 @@ class AdjustmentDistribution(Distribution):
         Returns:
             self.
         """
-        self.ac = _Half(ac_src_logits.float(), ac_dst_logits.float())
-        self.cd = _Half(cd_src_logits.float(), cd_dst_logits.float())
+        self_move = self.noop == "self_move"
+        self.ac = _Half(ac_src_logits.float(), ac_dst_logits.float(), self_move)
+        self.cd = _Half(cd_src_logits.float(), cd_dst_logits.float(), self_move)
         return self
 
     def _halves(self) -> tuple[_Half, _Half]:

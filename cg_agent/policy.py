@@ -100,7 +100,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from cg_agent.adjustment_distribution import MASKED_LOGIT, AdjustmentDistribution
+from cg_agent.adjustment_distribution import MASKED_LOGIT, NOOPS, AdjustmentDistribution
 
 OBS_KEYS = ("agents", "targets", "clusters", "agent_cluster", "cluster_target", "time")
 
@@ -223,6 +223,9 @@ class CGAttentionPolicy(ActorCriticPolicy):
             ``"independent"`` (four independent categoricals); see the module docstring.
         noop_bias: initial bias of each half's no-op logit (autoregressive heads only; 0 weighs the no-op as
             one source at initialisation).
+        noop: ``"explicit"`` (each half's no-op is its own choice) or ``"self_move"`` (the paper's encoding, a
+            move from a source to itself; autoregressive heads and ``noop_bias = 0`` only); see
+            :mod:`cg_agent.adjustment_distribution`.
         ortho_init: orthogonal initialisation as in SB3 (gain sqrt(2) for hidden layers, 0.01 for the
             action scores, 1 for the value output).
         use_sde: must be False (passed by SB3's on-policy algorithms; gSDE does not apply to categorical
@@ -233,7 +236,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
 
     Raises:
         ValueError: on a space that does not match the CG observation/action layout, ``n_blocks < 1``,
-            ``width < 1``, ``use_sde=True`` or a nonzero ``noop_bias`` with independent heads.
+            ``width < 1``, ``use_sde=True``, a nonzero ``noop_bias`` with independent heads, or ``noop``
+            other than ``"explicit"`` with independent heads or a nonzero ``noop_bias``.
     """
 
     action_space: spaces.MultiDiscrete  # what __init__ accepts (_graph_sizes checks it; SB3 types it as any space)
@@ -249,6 +253,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         token_ids: bool = True,
         heads: str = "autoregressive",
         noop_bias: float = 0.0,
+        noop: str = "explicit",
         ortho_init: bool = True,
         use_sde: bool = False,
         normalize_images: bool = True,
@@ -265,7 +270,12 @@ class CGAttentionPolicy(ActorCriticPolicy):
             raise ValueError(f"heads must be one of {list(HEADS)}, got {heads!r}")
         if float(noop_bias) != 0.0 and heads != "autoregressive":
             raise ValueError(f"noop_bias={noop_bias} needs heads='autoregressive' (independent heads have no no-op)")
+        if noop not in NOOPS:
+            raise ValueError(f"noop must be one of {list(NOOPS)}, got {noop!r}")
+        if noop != "explicit" and (heads != "autoregressive" or float(noop_bias) != 0.0):
+            raise ValueError(f"noop={noop!r} needs heads='autoregressive' and noop_bias=0")
         self.heads = heads
+        self.noop = noop
         self.noop_bias = float(noop_bias)
         (self.n_agents, self.n_clusters, self.n_targets, self.agent_dim, self.target_dim,
          self.cluster_dim) = _graph_sizes(observation_space, action_space)
@@ -311,7 +321,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         self.target_scores = nn.Linear(d, 2)
         score_layers = [self.cluster_scores, self.target_scores]
         if self.heads == "autoregressive":
-            self.action_dist = AdjustmentDistribution(k, t)
+            self.action_dist = AdjustmentDistribution(k, t, self.noop)
             self.noop_scores = nn.Linear(d, 2)  # [ACG no-op, CDG no-op] from the context
             self.ac_query, self.ac_key = nn.Linear(d, d), nn.Linear(d, d)
             self.cd_query, self.cd_key = nn.Linear(d, d), nn.Linear(d, d)
@@ -346,7 +356,7 @@ class CGAttentionPolicy(ActorCriticPolicy):
         ):
             data.pop(unused, None)
         data.update(width=self.width, n_blocks=self.n_blocks, token_ids=self.token_ids, heads=self.heads,
-                    noop_bias=self.noop_bias)
+                    noop_bias=self.noop_bias, noop=self.noop)
         return data
 
     # ------------------------------------------------------------------ network

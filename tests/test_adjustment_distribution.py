@@ -95,3 +95,80 @@ def test_use_before_logits_is_an_error():
         AdjustmentDistribution(K, T).sample()
     with pytest.raises(NotImplementedError):
         AdjustmentDistribution(K, T).proba_distribution_net()
+
+
+# ------------------------------------------------------------------ the paper's encoding: noop="self_move"
+def self_outcomes(n: int) -> list[tuple[int, int]]:
+    """Every outcome of one half under the self-move encoding: each (s, d), its diagonal the S no-ops."""
+    return list(itertools.product(range(n), range(n)))
+
+
+def self_logits(seed: int = 0) -> list[th.Tensor]:
+    logits = make_logits(seed)
+    logits[2][0, :T] = th.randn(T)  # every row has a CDG source here; the all-masked row is tested below
+    return logits
+
+
+def self_half_probability(src_logits, dst_logits, s, d):
+    """p_src(s) p_dst(d | s) over the S sources (no no-op column) and all S destinations."""
+    return th.softmax(src_logits[:, :-1], -1)[:, s] * th.softmax(dst_logits[:, s], -1)[:, d]
+
+
+def test_self_move_log_prob_sums_and_enumeration():
+    logits = self_logits(5)
+    dist = AdjustmentDistribution(K, T, "self_move").proba_distribution(*logits)
+    all_actions = [(a, b, c, d) for (a, b), (c, d) in itertools.product(self_outcomes(K), self_outcomes(T))]
+    log_p = th.stack([dist.log_prob(th.tensor([act] * B)) for act in all_actions], dim=1)
+    expected = th.stack([self_half_probability(logits[0], logits[1], a, b)
+                         * self_half_probability(logits[2], logits[3], c, d) for a, b, c, d in all_actions], dim=1)
+    th.testing.assert_close(log_p.exp(), expected, atol=1e-6, rtol=1e-5)
+    th.testing.assert_close(log_p.exp().sum(1), th.ones(B))
+    p = log_p.exp()
+    th.testing.assert_close(dist.entropy(), -(p * log_p).sum(1), atol=1e-5, rtol=1e-5)
+    best = th.tensor([all_actions[i] for i in log_p.argmax(1).tolist()])
+    assert th.equal(dist.mode(), best)
+    # the masked source cluster 1 is never the source, not even of a no-op
+    assert (log_p[:, [i for i, act in enumerate(all_actions) if act[0] == 1]] < -1e8).all()
+
+
+def test_self_move_samples_every_no_op_as_a_move_to_itself():
+    th.manual_seed(1)
+    logits = [x.repeat(400, *([1] * (x.dim() - 1))) for x in self_logits(6)]
+    dist = AdjustmentDistribution(K, T, "self_move").proba_distribution(*logits)
+    actions = dist.sample()
+    assert (actions[:, 0] != 1).all()
+    noop = actions[:, 0] == actions[:, 1]
+    p_noop = sum(self_half_probability(logits[0], logits[1], s, s) for s in range(K)).mean()
+    assert abs(noop.float().mean() - p_noop) < 3 * (p_noop * (1 - p_noop) / 2000) ** 0.5
+    assert set(actions[noop, 0].tolist()) == {0, 2}  # the no-op comes from either valid source
+
+
+def test_self_move_with_no_source_left_is_the_no_op():
+    logits = self_logits(7)
+    logits[0][:, :K] = MASKED_LOGIT  # no cluster has a member to move
+    dist = AdjustmentDistribution(K, T, "self_move").proba_distribution(*logits)
+    actions = dist.sample()
+    assert (actions[:, 0] == 0).all() and (actions[:, 1] == 0).all()
+    th.testing.assert_close(dist.log_prob(actions), AdjustmentDistribution(K, T, "self_move").proba_distribution(
+        *logits).cd.log_prob(actions[:, 2], actions[:, 3]))  # the ACG half's log-probability is 0
+
+
+@pytest.mark.parametrize("noop, expected", [("explicit", 1 / (1 + K * (K - 1))), ("self_move", 1 / K)])
+def test_the_entropy_maximum_gives_the_no_op_what_the_docstring_says(noop, expected):
+    """Gradient ascent on the entropy alone: the no-op's share of a half at the maximum."""
+    src = th.zeros(1, K + 1, requires_grad=True)
+    dst = th.zeros(1, K, K, requires_grad=True)
+    other = [th.zeros(1, T + 1), th.zeros(1, T, T)]
+    opt = th.optim.Adam([src, dst], lr=0.1)
+    for _ in range(400):
+        opt.zero_grad()
+        (-AdjustmentDistribution(K, T, noop).proba_distribution(src, dst, *other).entropy().sum()).backward()
+        opt.step()
+    dist = AdjustmentDistribution(K, T, noop).proba_distribution(src, dst, *other)
+    p_noop = sum(dist.ac.log_prob(th.tensor([s]), th.tensor([s])).exp() for s in range(K if noop == "self_move" else 1))
+    assert float(p_noop.detach()) == pytest.approx(expected, abs=1e-3)
+
+
+def test_an_unknown_noop_is_refused():
+    with pytest.raises(ValueError, match=r"noop must be one of \['explicit', 'self_move'\]"):
+        AdjustmentDistribution(K, T, "none")

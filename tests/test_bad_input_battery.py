@@ -55,6 +55,7 @@ SET_CASES = [
     ("ppo.dual_clip=\"off\"", "dual_clip"), ("policy.width=0", "width"), ("policy.width=2.5", "width"),
     ("policy.n_blocks=0", "n_blocks"), ("policy.token_ids=1", "token_ids"), ("policy.heads=\"tree\"", "heads"),
     ("policy.noop_bias=nan", "noop_bias"), ("policy.noop_bias=50", "noop_bias"), ("policy.noop_bias=true", "noop_bias"),
+    ("policy.noop=\"skip\"", "policy.noop must be"), ("ppo.discount=\"episode\"", "ppo.discount must be"),
     ("cg.env_kwargs={n_hunters=0}", "n_hunters"), ("cg.env_kwargs={bogus=1}", "bogus"),
     ("cg.env_kwargs=3", "env_kwargs"),
     ("cg.env_kwargs={reward_mode=\"dense\"}", "reward_mode"), ("cg.t_deg=0", "t_deg"), ("cg.bogus=1", "bogus"),

@@ -326,3 +326,45 @@ def test_noop_bias_needs_autoregressive_heads():
     obs_space, act_space = make_spaces()
     with pytest.raises(ValueError, match="noop_bias"):
         CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, heads="independent", noop_bias=1.0)
+
+
+def test_self_move_noop_is_the_papers_encoding_end_to_end():
+    """``noop="self_move"``: the untrained policy does nothing in a half with probability ~1/valid sources (a
+    move from a source to itself), never picks an invalid source, trains, and is rebuilt with its encoding."""
+    policy = make_policy("autoregressive", noop="self_move")
+    obs = random_batch(4000, seed=12)
+    with th.no_grad():
+        actions, _, log_prob = policy(obs)
+    n_ac = (obs["agent_cluster"].sum(dim=1) > 0).sum(dim=1).float()
+    n_cd = (obs["cluster_target"].sum(dim=1) > 0).sum(dim=1).float()
+    # near-zero logits: the source uniform over the valid ones, the destination near uniform over all K / T
+    assert abs((actions[:, 0] == actions[:, 1]).float().mean() - 1 / K) < 0.03
+    assert abs((actions[:, 2] == actions[:, 3]).float().mean() - 1 / T) < 0.03
+    rows = th.arange(len(actions))
+    assert (obs["agent_cluster"].sum(dim=1)[rows, actions[:, 0]] > 0).all()  # the source has a member
+    assert (obs["cluster_target"].sum(dim=1)[rows, actions[:, 2]] > 0).all()
+    assert n_ac.min() >= 1 and n_cd.min() >= 1
+    _, again, _ = policy.evaluate_actions(obs, actions)
+    th.testing.assert_close(again, log_prob)
+    assert policy._get_constructor_parameters()["noop"] == "self_move"
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(heads="independent", noop="self_move"), "needs heads='autoregressive'"),
+    (dict(heads="autoregressive", noop="self_move", noop_bias=1.0), "noop_bias=0"),
+    (dict(heads="autoregressive", noop="neither"), "noop must be one of"),
+])
+def test_bad_noop_settings_are_refused(kwargs, match):
+    obs_space, act_space = make_spaces()
+    with pytest.raises(ValueError, match=match):
+        CGAttentionPolicy(obs_space, act_space, lambda _: 1e-3, **kwargs)
+
+
+def test_the_config_checks_the_noop_encoding_at_the_door():
+    from cg_agent.train_config import PolicyConfig
+
+    assert PolicyConfig(noop="self_move").noop == "self_move"
+    with pytest.raises(ValueError, match="policy.noop='self_move' needs policy.heads='autoregressive'"):
+        PolicyConfig(heads="independent", noop="self_move")
+    with pytest.raises(ValueError, match="policy.noop_bias=0"):
+        PolicyConfig(noop="self_move", noop_bias=1.0)
