@@ -116,12 +116,16 @@ def live_spans(model, steps: int) -> np.ndarray:
     return np.concatenate(seen)
 
 
-def test_dual_clip_ppo_learns_with_it_and_says_so():
+def test_dual_clip_ppo_learns_with_it_and_says_so(tmp_path):
     model = make_model(env_step_discount=8)
     assert isinstance(model.rollout_buffer, EnvStepDiscountBuffer) and model.rollout_buffer.time_scale == 8
     # FakeCGEnv's decisions are one env step apart (time = step / 8): the spans are 1 within an episode
     assert set(np.unique(live_spans(model, 128))) == {1}
     assert not isinstance(make_model().rollout_buffer, EnvStepDiscountBuffer)
+    model.save(tmp_path / "m.zip")  # SB3's own save/load keeps the discount
+    loaded = DualClipPPO.load(tmp_path / "m.zip", env=model.env, device="cpu")
+    assert loaded.env_step_discount == 8 and isinstance(loaded.rollout_buffer, EnvStepDiscountBuffer)
+    assert loaded.rollout_buffer.next_observation is not None
     with pytest.raises(ValueError, match="brings its own rollout buffer"):
         make_model(env_step_discount=8, rollout_buffer_class=DictRolloutBuffer)
 
