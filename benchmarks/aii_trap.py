@@ -12,7 +12,7 @@ decisions at t = 5, 10, ..., 135).
   of them to each of the invaders ``0 .. m-1`` only (clusters on other invaders are parked on the gathering
   point (0, 0, 0)). Which invaders those are is arbitrary: invader indices say nothing about who arrives
   first.
-* ``no-op``: every half a no-op. ``eps e``: a ``uniform`` decision with probability ``e``, else the no-op.
+* ``no-op``: every half a no-op (as a head start: the initial graph kept as it is). ``eps e``: a ``uniform`` decision with probability ``e``, else the no-op.
 
 For each: success, the loss time (env steps), and ``G0``, the discounted return PPO's first decision sees
 (``gamma ** d * r`` with ``d`` the index of the decision the final reward lands on; gamma = 0.99 per
@@ -171,7 +171,8 @@ def main() -> None:
     def eps(e: float) -> Part:
         return lambda core: np.where((rng.random(core.n_envs) < e)[:, None], uniform_mu(core, rng), 0)
 
-    rows: list[tuple[str, str, Part, Part]] = [("uniform", "uniform", rand, rand), ("uniform", "no-op", rand, noop)]
+    rows: list[tuple[str, str, Part, Part]] = [("uniform", "uniform", rand, rand), ("uniform", "no-op", rand, noop),
+                                               ("no-op", "no-op", noop, noop)]
     rows += [(f"cover {m}", "no-op", cover(m), noop) for m in range(6)]
     rows += [("cover 5", f"eps {e}", cover(5), eps(e)) for e in (0.02, 0.05, 0.1, 0.2)]
     rows += [("cover 5", "uniform", cover(5), rand)]
