@@ -12,7 +12,8 @@ decisions at t = 5, 10, ..., 135).
   of them to each of the invaders ``0 .. m-1`` only (clusters on other invaders are parked on the gathering
   point (0, 0, 0)). Which invaders those are is arbitrary: invader indices say nothing about who arrives
   first.
-* ``no-op``: every half a no-op (as a head start: the initial graph kept as it is). ``eps e``: a ``uniform`` decision with probability ``e``, else the no-op.
+* ``no-op``: every half a no-op (as a head start: the initial graph kept as it is). ``eps e``: a ``uniform``
+  decision with probability ``e``, else the no-op.
 
 For each: success, the loss time (env steps), and ``G0``, the discounted return PPO's first decision sees
 (``gamma ** d * r`` with ``d`` the index of the decision the final reward lands on; gamma = 0.99 per
