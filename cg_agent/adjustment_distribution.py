@@ -91,27 +91,14 @@ class _Half:
         return src, th.where(noop, src, dst)
 
     def mode(self) -> tuple[th.Tensor, th.Tensor]:
-        """The most probable outcome ``(src, dst)``, (B,) each; an explicit no-op comes out as ``(0, 0)``.
-
-        Outcomes are effects: under the self-move encoding the ``S`` moves of a source to itself are one
-        outcome, the no-op, whose probability is their sum (so a no-op spread over several sources is not
-        outvoted by a single move less likely than it); it comes out as its most probable ``(s, s)``.
-        """
+        """The most probable outcome ``(src, dst)``, (B,) each; a no-op comes out as ``(0, 0)``."""
         S = self.n_sources
-        pairs = self.log_src[:, :S, None] + self.log_dst  # (B, S, S), masked pairs ~ -1e9
-        if self.self_move:
-            diagonal = pairs.diagonal(dim1=1, dim2=2)  # (B, S)
-            eye = th.eye(S, dtype=th.bool, device=pairs.device)
-            noop = th.logsumexp(diagonal, dim=1, keepdim=True)
-            pairs = pairs.masked_fill(eye, MASKED_LOGIT)
-            noop_src = diagonal.argmax(dim=1)
-        else:
-            noop, noop_src = self.log_src[:, S:], None
-        best = th.cat([pairs.flatten(1), noop], dim=1).argmax(dim=1)  # last column: the no-op
-        is_noop = best == S * S
-        fallback = th.zeros_like(best) if noop_src is None else noop_src
-        src = th.where(is_noop, fallback, best // S)
-        dst = th.where(is_noop, src, best % S)
+        joint = (self.log_src[:, :S, None] + self.log_dst).flatten(1)  # (B, S * S), masked pairs ~ -1e9
+        joint = th.cat([joint, self.log_src[:, S:]], dim=1)  # last column: the no-op
+        best = joint.argmax(dim=1)
+        noop = best == S * S
+        src = th.where(noop, th.zeros_like(best), best // S)
+        dst = th.where(noop, src, best % S)
         return src, dst
 
 

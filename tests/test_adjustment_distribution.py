@@ -125,18 +125,8 @@ def test_self_move_log_prob_sums_and_enumeration():
     th.testing.assert_close(log_p.exp().sum(1), th.ones(B))
     p = log_p.exp()
     th.testing.assert_close(dist.entropy(), -(p * log_p).sum(1), atol=1e-5, rtol=1e-5)
-    # the mode is over effects: per half, the no-op (all (s, s) together, written as its likeliest (s, s)) or a move
-    for src_l, dst_l, n, cols in ((logits[0], logits[1], K, slice(0, 2)), (logits[2], logits[3], T, slice(2, 4))):
-        p_half = th.stack([self_half_probability(src_l, dst_l, a, b) for a, b in self_outcomes(n)], dim=1)  # (B, n*n)
-        diag = p_half[:, [a * n + a for a in range(n)]]
-        moves = p_half.clone()
-        moves[:, [a * n + a for a in range(n)]] = 0
-        mode = dist.mode()[:, cols]
-        for row in range(B):
-            if diag[row].sum() > moves[row].max():
-                assert mode[row, 0] == mode[row, 1] == int(diag[row].argmax())
-            else:
-                assert int(mode[row, 0]) * n + int(mode[row, 1]) == int(moves[row].argmax())
+    best = th.tensor([all_actions[i] for i in log_p.argmax(1).tolist()])
+    assert th.equal(dist.mode(), best)
     # the masked source cluster 1 is never the source, not even of a no-op
     assert (log_p[:, [i for i, act in enumerate(all_actions) if act[0] == 1]] < -1e8).all()
 
@@ -182,17 +172,3 @@ def test_the_entropy_maximum_gives_the_no_op_what_the_docstring_says(noop, expec
 def test_an_unknown_noop_is_refused():
     with pytest.raises(ValueError, match=r"noop must be one of \['explicit', 'self_move'\]"):
         AdjustmentDistribution(K, T, "none")
-
-
-def test_self_move_mode_adds_up_a_no_op_spread_over_sources():
-    """Three sources, each moving to itself with p 0.2 (a no-op of 0.6 in all), and one move at 0.25: the mode is
-    the no-op (the effect), not the single most likely pair."""
-    src = th.log(th.tensor([[0.45, 0.275, 0.275, 1e-12]]))  # the last column (explicit no-op) is masked anyway
-    dst = th.log(th.tensor([[[0.2 / 0.45, 0.25 / 0.45, 0.0 + 1e-12], [1e-12, 0.2 / 0.275, 0.075 / 0.275],
-                             [0.075 / 0.275, 1e-12, 0.2 / 0.275]]]))
-    other = [th.zeros(1, T + 1), th.zeros(1, T, T)]
-    dist = AdjustmentDistribution(K, T, "self_move").proba_distribution(src, dst, *other)
-    ac_src, ac_dst = dist.ac.mode()
-    assert int(ac_src) == int(ac_dst)  # a no-op
-    pair = (src[:, :K, None] + th.log_softmax(dst, -1)).flatten(1).argmax(1)
-    assert int(pair) == 1  # the single most likely pair is the move 0 -> 1
