@@ -38,6 +38,7 @@ import numpy as np
 from cg_agent.cg_core import CGConfig
 from cg_agent.evaluation import evaluate_controller
 from cg_agent.scripted_cg import ScriptedCGAII
+from cg_agent.train_config import DISCOUNTS
 
 GAMMA = 0.99  # the paper's PPO gamma, per decision
 
@@ -151,7 +152,7 @@ def main() -> None:
     parser.add_argument("--run", type=Path, action="append", default=[],
                         help="a trained paper-setting AII run directory (repeatable): set its critic's error "
                              "beside the signal's size")
-    parser.add_argument("--discount", choices=("decision", "env_step"), default="decision",
+    parser.add_argument("--discount", choices=DISCOUNTS, default="decision",
                         help="what gamma discounts in G0 (ppo.discount): per decision (default) or per env step")
     parser.add_argument("--run-episodes", type=int, default=None,
                         help="read each --run only up to this many training episodes (one equal budget)")

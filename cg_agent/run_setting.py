@@ -33,9 +33,8 @@ ADDED_FIELDS = {"ppo.discount": "decision", "ppo.normalize_advantage": True, "pp
 before it existed; a run lacking the key is read with that value. ``ppo.discount``: gamma per decision (SB3's
 GAE, the only discount there was); ``ppo.normalize_advantage``: SB3's default, which the code used; the decay
 window ``ppo.lr_decay_start`` / ``lr_decay_end``: 0, unused without a decay, and there was none;
-``policy.noop``: the explicit no-op, the only one the autoregressive heads had (unused by independent heads). Not
-here:
-``policy.noop_bias`` (before it the no-op's bias started at PyTorch's random init, not at 0) and
+``policy.noop``: the explicit no-op, the only one the autoregressive heads had (unused by independent heads).
+Not here: ``policy.noop_bias`` (before it the no-op's bias started at PyTorch's random init, not at 0) and
 ``policy.heads`` (before it the heads were independent, not today's autoregressive default)."""
 
 DEFAULT_SETTING = "default"
