@@ -144,6 +144,16 @@ def critic_row(run: Path, max_episodes: int | None = None) -> str:
             f"| {length[:tenth].mean():.2f} | {length[-tenth:].mean():.2f} |")
 
 
+def noop_row(run: Path, max_episodes: int | None = None) -> str:
+    """One Markdown row: a run's share of rollout decisions with both halves a no-op (``rollout/noop_fraction``)
+    over its first and last tenth of updates (read as ``critic_row`` reads its updates)."""
+    with (run / "progress.csv").open(newline="") as f:
+        rows = [r for r in csv.DictReader(f) if max_episodes is None or int(r["episodes"]) <= max_episodes]
+    share = np.array([float(r.get("rollout/noop_fraction") or "nan") for r in rows])
+    tenth = max(1, len(rows) // 10)
+    return f"| {run} | {np.nanmean(share[:tenth]):.4f} | {np.nanmean(share[-tenth:]):.4f} |"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=1000)
@@ -225,6 +235,10 @@ def main() -> None:
                "| run | updates | episodes | critic RMS error | episode length, first tenth | last tenth |",
                "|---|---:|---:|---:|---:|---:|"]
         by += [critic_row(run, args.run_episodes) for run in args.run]
+        by += ["", "Their share of rollout decisions with both halves a no-op (`rollout/noop_fraction`), over the "
+               "first and last tenth of updates.", "", "| run | no-op share, first tenth | last tenth |",
+               "|---|---:|---:|"]
+        by += [noop_row(run, args.run_episodes) for run in args.run]
     print("\n".join(by))
     if args.out:
         title = ["# AII in the paper's setting: where the learning signal is", "",

@@ -92,3 +92,11 @@ def test_critic_row_reads_up_to_an_episode_budget(trap, tmp_path):
     (tmp_path / "progress.csv").write_text("\n".join(rows) + "\n")
     cells = [c.strip() for c in trap.critic_row(tmp_path, max_episodes=2000).strip("|").split("|")]
     assert cells[1:4] == ["20", "2000", "1.0000"]  # updates 1-20 read; their second half has value loss 1
+
+
+def test_noop_row_reads_the_first_and_last_tenth(trap, tmp_path):
+    rows = ["update,episodes,rollout/noop_fraction"]
+    rows += [f"{u},{u * 100},{0.01 if u <= 2 else (0.2 if u > 18 else 0.1)}" for u in range(1, 21)]
+    (tmp_path / "progress.csv").write_text("\n".join(rows) + "\n")
+    cells = [c.strip() for c in trap.noop_row(tmp_path).strip("|").split("|")]
+    assert cells[1:] == ["0.0100", "0.2000"]
