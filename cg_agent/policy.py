@@ -224,8 +224,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
         noop_bias: initial bias of each half's no-op logit (autoregressive heads only; 0 weighs the no-op as
             one source at initialisation).
         noop: ``"explicit"`` (each half's no-op is its own choice) or ``"self_move"`` (the paper's encoding, a
-            move from a source to itself; autoregressive heads and ``noop_bias = 0`` only); see
-            :mod:`cg_agent.adjustment_distribution`.
+            move from a source to itself; ``noop_bias = 0`` only); see :mod:`cg_agent.adjustment_distribution`.
+            Unused by the independent heads, whose no-op is always ``src == dst``.
         ortho_init: orthogonal initialisation as in SB3 (gain sqrt(2) for hidden layers, 0.01 for the
             action scores, 1 for the value output).
         use_sde: must be False (passed by SB3's on-policy algorithms; gSDE does not apply to categorical
@@ -236,8 +236,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
 
     Raises:
         ValueError: on a space that does not match the CG observation/action layout, ``n_blocks < 1``,
-            ``width < 1``, ``use_sde=True``, a nonzero ``noop_bias`` with independent heads, or ``noop``
-            other than ``"explicit"`` with independent heads or a nonzero ``noop_bias``.
+            ``width < 1``, ``use_sde=True``, a nonzero ``noop_bias`` with independent heads, an unknown
+            ``noop``, or ``noop="self_move"`` with a nonzero ``noop_bias``.
     """
 
     action_space: spaces.MultiDiscrete  # what __init__ accepts (_graph_sizes checks it; SB3 types it as any space)
@@ -272,8 +272,8 @@ class CGAttentionPolicy(ActorCriticPolicy):
             raise ValueError(f"noop_bias={noop_bias} needs heads='autoregressive' (independent heads have no no-op)")
         if noop not in NOOPS:
             raise ValueError(f"noop must be one of {list(NOOPS)}, got {noop!r}")
-        if noop != "explicit" and (heads != "autoregressive" or float(noop_bias) != 0.0):
-            raise ValueError(f"noop={noop!r} needs heads='autoregressive' and noop_bias=0")
+        if noop == "self_move" and float(noop_bias) != 0.0:
+            raise ValueError(f"noop={noop!r} needs noop_bias=0 (there is no no-op logit to bias)")
         self.heads = heads
         self.noop = noop
         self.noop_bias = float(noop_bias)

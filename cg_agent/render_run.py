@@ -6,6 +6,8 @@ from the fixed graph init of the checkpoint, one frame per env step.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from cg_agent.cg_core import CGCore
@@ -56,8 +58,10 @@ def write_gif(frames: list[np.ndarray], path: str, fps: int = 10) -> None:
     """Write frames as a looping GIF."""
     import imageio.v2 as imageio
 
-    # imageio annotates the images as list[ArrayLike], which (list being invariant) no list[ndarray] matches
-    imageio.mimsave(path, frames, duration=1000 / fps, loop=0)  # type: ignore[arg-type]
+    # imageio's annotation of the images differs between releases (list[ArrayLike] refuses a list[ndarray],
+    # list being invariant; 2.39.0 takes it): a list of Any satisfies both, with no ignore for one to call unused
+    images: list[Any] = list(frames)
+    imageio.mimsave(path, images, duration=1000 / fps, loop=0)
 
 
 def write_dashboard(history: dict, path: str, title: str) -> None:

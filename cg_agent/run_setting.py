@@ -28,11 +28,12 @@ IGNORED_KEYS = frozenset({"env", "method", "seed", "episodes", "minutes", "eval_
 """Flattened config keys that do not make a different setting (bookkeeping, not what is learnt)."""
 
 ADDED_FIELDS = {"ppo.discount": "decision", "ppo.normalize_advantage": True, "ppo.lr_decay_start": 0,
-                "ppo.lr_decay_end": 0, "policy.noop": "explicit"}
+                "ppo.lr_decay_end": 0, "ppo.ent_final": None, "policy.noop": "explicit"}
 """Flattened keys added after runs were made, each with the value that reproduces exactly what the code did
 before it existed; a run lacking the key is read with that value. ``ppo.discount``: gamma per decision (SB3's
 GAE, the only discount there was); ``ppo.normalize_advantage``: SB3's default, which the code used; the decay
 window ``ppo.lr_decay_start`` / ``lr_decay_end``: 0, unused without a decay, and there was none;
+``ppo.ent_final``: None, a constant entropy coefficient, the only one there was;
 ``policy.noop``: the explicit no-op, the only one the autoregressive heads had (unused by independent heads).
 Not here: ``policy.noop_bias`` (before it the no-op's bias started at PyTorch's random init, not at 0) and
 ``policy.heads`` (before it the heads were independent, not today's autoregressive default)."""

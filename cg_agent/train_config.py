@@ -201,16 +201,17 @@ class PolicyConfig:
     """How a half of an autoregressive adjustment does nothing: "explicit" (its own choice beside the sources)
     or "self_move" (the paper's encoding: a move from a source to itself; ``cg_agent.adjustment_distribution``).
     The entropy bonus's maximum gives the no-op 1/31 and 1/211 of the two halves (AII, K=6, T=15) under
-    "explicit" and 1/6 and 1/15 under "self_move"."""
+    "explicit" and 1/6 and 1/15 under "self_move". The embedded HCT config sets "self_move". Unused by the
+    independent heads, which always do nothing by ``src == dst``."""
 
     def __post_init__(self) -> None:
         if self.heads not in ("autoregressive", "independent"):
             raise ValueError(f"policy.heads must be 'autoregressive' or 'independent', got {self.heads!r}")
         if self.noop not in ("explicit", "self_move"):  # adjustment_distribution.NOOPS (that module needs torch)
             raise ValueError(f"policy.noop must be 'explicit' or 'self_move', got {self.noop!r}")
-        if self.noop != "explicit" and (self.heads != "autoregressive" or self.noop_bias != 0):
-            raise ValueError(f"policy.noop={self.noop!r} needs policy.heads='autoregressive' (the independent heads "
-                             "already do nothing on src == dst) and policy.noop_bias=0 (there is no no-op logit)")
+        if self.noop == "self_move" and self.noop_bias != 0:
+            raise ValueError(f"policy.noop={self.noop!r} needs policy.noop_bias=0 (there is no no-op logit to bias); "
+                             "set one of them back")
         check_real("policy.noop_bias", self.noop_bias, -20.0, 20.0)  # beyond +-20 a choice is never/always made
         if self.noop_bias != 0 and self.heads != "autoregressive":
             raise ValueError(

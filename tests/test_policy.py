@@ -350,7 +350,6 @@ def test_self_move_noop_is_the_papers_encoding_end_to_end():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    (dict(heads="independent", noop="self_move"), "needs heads='autoregressive'"),
     (dict(heads="autoregressive", noop="self_move", noop_bias=1.0), "noop_bias=0"),
     (dict(heads="autoregressive", noop="neither"), "noop must be one of"),
 ])
@@ -364,7 +363,8 @@ def test_the_config_checks_the_noop_encoding_at_the_door():
     from cg_agent.train_config import PolicyConfig
 
     assert PolicyConfig(noop="self_move").noop == "self_move"
-    with pytest.raises(ValueError, match="policy.noop='self_move' needs policy.heads='autoregressive'"):
-        PolicyConfig(heads="independent", noop="self_move")
+    # the independent heads do nothing by src == dst whatever the field says, so HCT's self_move default
+    # leaves `--set policy.heads="independent"` working
+    assert PolicyConfig(heads="independent", noop="self_move").heads == "independent"
     with pytest.raises(ValueError, match="policy.noop_bias=0"):
         PolicyConfig(noop="self_move", noop_bias=1.0)

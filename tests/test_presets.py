@@ -78,25 +78,40 @@ def test_train_a_preset_then_write_a_gif(tmp_path, monkeypatch, capsys):
         assert image.format == "GIF" and image.n_frames > 5
 
 
+def _recorded_and_preset(results: str, preset: str, seed: int) -> tuple[dict, dict]:
+    """A committed run's ``config.json`` (fields added since it was made read as ``run_setting`` reads them) and
+    what ``--config PRESET --seed SEED`` resolves to with that run's budget."""
+    recorded = json.loads((Path(__file__).parents[1] / results / f"seed{seed}" / "config.json").read_text())
+    for key, value in ADDED_FIELDS.items():
+        section, name = key.split(".")
+        recorded[section].setdefault(name, value)
+    return recorded, load_config(None, preset, seed=seed, minutes=recorded["minutes"]).to_dict()
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_hct_entdecay_is_the_recorded_addition_runs(seed):
     """``--config hct_entdecay`` resolves to the config of each committed entropy-decay run (but its budget and
     seed), so the three seeds in ``results/hct/cg_marl_entdecay_t25/`` are one flag away; it is labelled."""
-    recorded = json.loads((Path(__file__).parents[1] / "results/hct/cg_marl_entdecay_t25" / f"seed{seed}"
-                           / "config.json").read_text())
-    preset = load_config(None, "hct_entdecay", seed=seed, minutes=recorded["minutes"]).to_dict()
-    for key, value in ADDED_FIELDS.items():  # fields added since these runs, read as the runs did them
-        section, name = key.split(".")
-        recorded[section].setdefault(name, value)
+    recorded, preset = _recorded_and_preset("results/hct/cg_marl_entdecay_t25", "hct_entdecay", seed)
     assert preset == recorded
     assert preset["ppo"]["ent_final"] == 0.005 and preset["ppo"]["ent_coef"] == 0.05
     assert config_file(None, "hct_entdecay").read_text().startswith("# ADDITION PRESET, not the paper's setting")
-    # everything but the decay is the paper-setting default of hct
+    # everything but the decay and the no-op encoding of the runs is the paper-setting default of hct
     default = load_config("hct", None, seed=seed, minutes=recorded["minutes"]).to_dict()
     decay = {"ent_final", "lr_decay_on_success", "lr_decay_start", "lr_decay_end"}
     assert {k: v for k, v in preset["ppo"].items() if k not in decay} == \
         {k: v for k, v in default["ppo"].items() if k not in decay}
-    assert {k: v for k, v in preset.items() if k != "ppo"} == {k: v for k, v in default.items() if k != "ppo"}
+    assert (preset["policy"]["noop"], default["policy"]["noop"]) == ("explicit", "self_move")
+    assert {**preset, "ppo": None, "policy": None} == {**default, "ppo": None, "policy": None}
+    assert {**preset["policy"], "noop": None} == {**default["policy"], "noop": None}
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_hct_t15_is_the_recorded_paper_setting_runs(seed):
+    """``--config hct_t15`` resolves to the config of each committed t_deg = 15 run (but its budget), the three
+    seeds that met the paper's 99.71% (``results/hct/cg_marl_ent05_t15/``), explicit no-op included."""
+    recorded, preset = _recorded_and_preset("results/hct/cg_marl_ent05_t15", "hct_t15", seed)
+    assert preset == recorded
 
 
 def test_a_config_file_can_start_from_a_base(tmp_path):
@@ -122,7 +137,8 @@ def test_the_derived_presets_name_only_what_they_change():
     t15 = load_config(None, "hct_t15").to_dict()
     assert t15["cg"] == {**hct["cg"], "t_deg": 15}
     assert t15["ppo"] == {**hct["ppo"], "n_steps": 21, "batch_size": 1344}
-    assert config_file(None, "hct_t15").read_text().count("\n") < 15
+    assert t15["policy"] == {**hct["policy"], "noop": "explicit"}  # the encoding of its committed seeds
+    assert config_file(None, "hct_t15").read_text().count("\n") < 20
 
 
 @pytest.mark.parametrize("text, match", [

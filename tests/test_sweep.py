@@ -351,3 +351,18 @@ def test_cli_sweep_records_flag(tmp_path, monkeypatch, capsys):
     sweep_json = json.loads((tmp_path / "s" / "sweep.json").read_text())
     assert f"--records {tmp_path / 'kept'}" in sweep_json["command"]
     assert json.loads((tmp_path / "s" / trial.name / "summary.json").read_text())["final_eval_success_rate"] == 0.25
+
+
+def test_the_example_ablation_sweep_goes_on_from_its_committed_trials():
+    """``examples/hct_ablation.toml`` resolves, trial by trial, to the configs of the finished trials in
+    ``results/ablation/trials/``, so that the committed sweep command carries on with them (a changed embedded
+    default, such as HCT's no-op encoding, would otherwise make ``trial_plan`` refuse every one of them)."""
+    root = Path(__file__).parents[1]
+    spec = spec_from_args(None, [], None, None, None, None, [], file=str(root / "examples/hct_ablation.toml"))
+    checked = 0
+    for trial in expand(spec):
+        record = root / "results/ablation/trials" / trial.name
+        if (record / "config.json").exists():
+            assert trial_plan(record, trial.config) == "done", trial.name
+            checked += 1
+    assert checked >= 9
