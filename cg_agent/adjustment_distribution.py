@@ -36,11 +36,10 @@ import torch as th
 from stable_baselines3.common.distributions import Distribution
 from torch import nn
 
+from cg_agent.noops import NOOPS
+
 #: Logit of an impossible choice. Finite so that log-probabilities and entropies stay finite.
 MASKED_LOGIT = -1e9
-
-NOOPS = ("explicit", "self_move")
-"""How a half does nothing: its own choice, or a move from a source to itself (the paper's ``mu``)."""
 
 
 class _Half:

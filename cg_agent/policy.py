@@ -100,7 +100,8 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
-from cg_agent.adjustment_distribution import MASKED_LOGIT, NOOPS, AdjustmentDistribution
+from cg_agent.adjustment_distribution import MASKED_LOGIT, AdjustmentDistribution
+from cg_agent.noops import NOOPS
 
 OBS_KEYS = ("agents", "targets", "clusters", "agent_cluster", "cluster_target", "time")
 

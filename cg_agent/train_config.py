@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from cg_agent.cg_core import CGConfig, ResolvedCGConfig
+from cg_agent.noops import NOOPS
 from cg_envs import env_names
 from cg_envs.core.checks import check_int, check_real
 
@@ -207,8 +208,8 @@ class PolicyConfig:
     def __post_init__(self) -> None:
         if self.heads not in ("autoregressive", "independent"):
             raise ValueError(f"policy.heads must be 'autoregressive' or 'independent', got {self.heads!r}")
-        if self.noop not in ("explicit", "self_move"):  # adjustment_distribution.NOOPS (that module needs torch)
-            raise ValueError(f"policy.noop must be 'explicit' or 'self_move', got {self.noop!r}")
+        if self.noop not in NOOPS:
+            raise ValueError(f"policy.noop must be one of {list(NOOPS)}, got {self.noop!r}")
         if self.noop == "self_move" and self.noop_bias != 0:
             raise ValueError(f"policy.noop={self.noop!r} needs policy.noop_bias=0 (there is no no-op logit to bias); "
                              "set one of them back")
