@@ -14,8 +14,11 @@ The default is today's embedded config of the run's method (``Method.config_data
 and validated the way a run's ``config.json`` was written), so a run made before a default changed shows that
 field as a difference, and a run made before a field existed shows it as ``key=<absent>`` (what the code of
 that time did there is not recorded, so it is not guessed): the row is labelled with what the run wrote. The
-exception is ``ADDED_FIELDS``: fields added with a default that does exactly what the code did before they
-existed, so a run without the key did that, and it is read as the default.
+exception is ``ADDED_FIELDS``: fields added with a value that does exactly what the code did before they
+existed, so a run without the key did that, and it is read with that value (the default for most; the
+independent heads for ``policy.heads``, which shows as a difference). And a field the run's own config leaves
+unread (``UNREAD_WHEN``: the no-op fields under the independent heads) is no difference: two runs that differ
+only there trained the same way.
 """
 
 from __future__ import annotations
@@ -28,15 +31,21 @@ IGNORED_KEYS = frozenset({"env", "method", "seed", "episodes", "minutes", "eval_
 """Flattened config keys that do not make a different setting (bookkeeping, not what is learnt)."""
 
 ADDED_FIELDS = {"ppo.discount": "decision", "ppo.normalize_advantage": True, "ppo.lr_decay_start": 0,
-                "ppo.lr_decay_end": 0, "ppo.ent_final": None, "policy.noop": "explicit"}
+                "ppo.lr_decay_end": 0, "ppo.ent_final": None, "policy.noop": "explicit",
+                "policy.heads": "independent"}
 """Flattened keys added after runs were made, each with the value that reproduces exactly what the code did
 before it existed; a run lacking the key is read with that value. ``ppo.discount``: gamma per decision (SB3's
 GAE, the only discount there was); ``ppo.normalize_advantage``: SB3's default, which the code used; the decay
 window ``ppo.lr_decay_start`` / ``lr_decay_end``: 0, unused without a decay, and there was none;
 ``ppo.ent_final``: None, a constant entropy coefficient, the only one there was;
-``policy.noop``: the explicit no-op, the only one the autoregressive heads had (unused by independent heads).
-Not here: ``policy.noop_bias`` (before it the no-op's bias started at PyTorch's random init, not at 0) and
-``policy.heads`` (before it the heads were independent, not today's autoregressive default)."""
+``policy.noop``: the explicit no-op, the only one the autoregressive heads had (unused by independent heads);
+``policy.heads``: the independent heads, the only ones there were (not today's autoregressive default, so such
+a run shows ``policy.heads="independent"``). Not here: ``policy.noop_bias`` (before it the autoregressive
+heads' no-op bias started at PyTorch's random init, which no value of the field reproduces)."""
+
+UNREAD_WHEN = {("policy.heads", "independent"): ("policy.noop", "policy.noop_bias")}
+"""``(key, value) -> keys``: with that value of ``key`` the run never reads those keys, so they are not
+differences. The independent heads do nothing by ``src == dst`` and have no no-op logit to bias."""
 
 DEFAULT_SETTING = "default"
 """The setting of a run whose config equals its method's embedded default on its env."""
@@ -71,7 +80,9 @@ def setting_diff(config: dict[str, Any], default: dict[str, Any]) -> list[str]:
     """
     ref = flat_config(default)
     run = {**{k: v for k, v in ADDED_FIELDS.items() if k in ref}, **flat_config(config)}
-    keys = sorted(k for k in set(run) | set(ref) if k not in IGNORED_KEYS and run.get(k) != ref.get(k))
+    unread = {k for (key, value), keys in UNREAD_WHEN.items() if key in run and run[key] == value for k in keys}
+    keys = sorted(k for k in set(run) | set(ref)
+                  if k not in IGNORED_KEYS and k not in unread and run.get(k) != ref.get(k))
     return [f"{k}={_show(run[k]) if k in run else '<absent>'}" for k in keys]
 
 

@@ -88,12 +88,16 @@ def test_additions_are_separate_labelled_rows_and_the_reference_is_the_default_s
     extra = fake_run(tmp_path, "aii", "cg_marl", 2, 0.2, name="longer",
                      overrides=("minutes=7", "eval_every=3", "torch_threads=2"))
     assert group_runs([extra])[("aii", "cg_marl", "default")]
-    # a run made before a field existed: the field shows as absent, not as today's default
+    # a run made before a field existed: the field shows as absent, not as today's default ...
     old = fake_run(tmp_path, "aii", "cg_marl", 3, 0.2, name="old")
     config = json.loads((old / "config.json").read_text())
+    del config["policy"]["noop_bias"]
+    (old / "config.json").write_text(json.dumps(config))
+    assert list(group_runs([old])) == [("aii", "cg_marl", "policy.noop_bias=<absent>")]
+    # ... unless what the code did before it is known (ADDED_FIELDS): then it is read as that value
     del config["policy"]["heads"]
     (old / "config.json").write_text(json.dumps(config))
-    assert list(group_runs([old])) == [("aii", "cg_marl", "policy.heads=<absent>")]
+    assert list(group_runs([old])) == [("aii", "cg_marl", 'policy.heads="independent"')]
 
 
 def test_iqm_of_five_seeds_trims_the_extremes_and_per_seed_values_are_left_out(tmp_path):

@@ -170,3 +170,23 @@ def test_on_the_cg_env_the_spans_are_the_tsd_schedule():
     spans = live_spans(model, 48)
     assert set(np.unique(spans)) == {0, 5}
     assert (spans == 0).sum() == 2 * 14  # 14 gaps between the 15 moves of each slot's first episode
+
+
+def test_the_independent_heads_are_labelled_as_such_and_their_unread_noop_fields_are_not():
+    """A first-implementation run (no ``policy.heads`` key: the heads were independent then) is labelled
+    ``policy.heads="independent"``, not ``<absent>``; under those heads the no-op fields are never read, so two
+    runs that differ only there share one setting."""
+    import json
+    from pathlib import Path
+
+    cfg = json.loads((Path(__file__).parents[1] / "results/hct/cg_marl/seed0/config.json").read_text())
+    assert "heads" not in cfg["policy"] and "noop" not in cfg["policy"]
+    assert run_setting(cfg, "cg_marl", "hct") == 'policy.heads="independent", ppo.ent_coef=0.01'
+    labels = set()
+    for noop in ("explicit", "self_move"):
+        today = load_config("hct", None, ["policy.heads=independent", f"policy.noop={noop}"]).to_dict()
+        labels.add(run_setting(today, "cg_marl", "hct"))
+    assert labels == {'policy.heads="independent"'}
+    # under the autoregressive heads the no-op encoding is a difference (hct's default is the self-move one)
+    explicit = load_config("hct", None, ["policy.noop=explicit"]).to_dict()
+    assert run_setting(explicit, "cg_marl", "hct") == 'policy.noop="explicit"'
