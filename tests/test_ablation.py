@@ -226,15 +226,20 @@ def test_the_rollout_follows_t_deg_without_making_a_new_setting(tmp_path):
                     "ppo.batch_size=672)"] == [15]
 
 
-def test_the_example_sweep_file_is_the_paper_ablation_with_full_episode_rollouts():
+@pytest.mark.parametrize("name, budget, other", [
+    ("hct_ablation.toml", (100_000, None), []),  # the paper's setting: nothing but the cell and its rollout
+    ("hct_ablation_explicit.toml", (None, 45), ['policy.noop="explicit"']),
+])
+def test_the_example_sweep_files_are_the_paper_ablation_with_full_episode_rollouts(name, budget, other):
     from cg_agent.ablation import follows_rollout_rule
     from cg_agent.cg_core import CGConfig, CGCore
+    from cg_agent.run_setting import setting_diff
     from cg_agent.sweep_grid import expand, spec_from_args
 
     spec = spec_from_args(None, [], None, None, None, None, [], file=str(Path(__file__).parents[1] / "examples" /
-                                                                     "hct_ablation.toml"))
+                                                                     name))
     trials = expand(spec)
-    assert spec.minutes == 45 and spec.seeds == [0, 1, 2]
+    assert (spec.episodes, spec.minutes) == budget and spec.seeds == [0, 1, 2]
     cells = {(t.config["cg"]["n_clusters"], t.config["cg"]["t_deg"]) for t in trials}
     ks, ts = cg_spec("hct").ablations
     assert cells == {(k, 25) for k in ks.paper_success} | {(6, t) for t in ts.paper_success}
@@ -245,6 +250,8 @@ def test_the_example_sweep_file_is_the_paper_ablation_with_full_episode_rollouts
         core = CGCore(CGConfig.from_dict({"env": "hct", **t.config["cg"]}), n_envs=1)
         assert t.config["ppo"]["n_steps"] == core.decisions_per_episode()
         assert follows_rollout_rule(t.config, default)
+        cell = ("cg.n_clusters", "cg.t_deg", "ppo.n_steps", "ppo.batch_size")
+        assert [d for d in setting_diff(t.config, default) if not d.startswith(cell)] == other
 
 
 def test_a_trial_read_at_its_own_budget_is_read_at_its_end(tmp_path):

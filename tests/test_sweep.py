@@ -353,16 +353,20 @@ def test_cli_sweep_records_flag(tmp_path, monkeypatch, capsys):
     assert json.loads((tmp_path / "s" / trial.name / "summary.json").read_text())["final_eval_success_rate"] == 0.25
 
 
-def test_the_example_ablation_sweep_goes_on_from_its_committed_trials():
-    """``examples/hct_ablation.toml`` resolves, trial by trial, to the configs of the finished trials in
-    ``results/ablation/trials/``, so that the committed sweep command carries on with them (a changed embedded
-    default, such as HCT's no-op encoding, would otherwise make ``trial_plan`` refuse every one of them)."""
+@pytest.mark.parametrize("sweep_file, records, finished", [
+    ("examples/hct_ablation_explicit.toml", "results/ablation/explicit_noop/trials", 9),
+    ("examples/hct_ablation.toml", "results/ablation/trials", 0),
+])
+def test_the_example_ablation_sweeps_go_on_from_their_committed_trials(sweep_file, records, finished):
+    """Each committed ablation sweep file resolves, trial by trial, to the configs of its finished trials in its
+    records directory, so that its committed command carries on with them (a changed embedded default, such as
+    HCT's no-op encoding, would otherwise make ``trial_plan`` refuse every one of them)."""
     root = Path(__file__).parents[1]
-    spec = spec_from_args(None, [], None, None, None, None, [], file=str(root / "examples/hct_ablation.toml"))
+    spec = spec_from_args(None, [], None, None, None, None, [], file=str(root / sweep_file))
     checked = 0
     for trial in expand(spec):
-        record = root / "results/ablation/trials" / trial.name
+        record = root / records / trial.name
         if (record / "config.json").exists():
             assert trial_plan(record, trial.config) == "done", trial.name
             checked += 1
-    assert checked >= 9
+    assert checked >= finished
