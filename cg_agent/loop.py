@@ -41,6 +41,7 @@ The pieces (every public name is importable from here too):
 | ``cg_agent.loop_eval`` | ``evaluate_update``: an evaluation, the evaluation history, the best-checkpoint rule |
 | ``cg_agent.loop_progress`` | ``ProgressBar``: the tqdm bar and its postfix |
 | ``cg_agent.loop_summary`` | ``run_summary``, ``write_summary``, ``plot_eval_curve``: what a run leaves at its end |
+| ``cg_agent.loop_machine`` | ``note_machine``: the machine of each start or resume (``summary.json``'s ``machines``) |
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from cg_agent.loop_eval import evaluate_update
+from cg_agent.loop_machine import note_machine
 from cg_agent.loop_progress import ProgressBar
 from cg_agent.loop_records import RunRecords, progress_row
 from cg_agent.loop_resume import load_checkpoint, load_model, resume_model, rng_snapshot
@@ -123,6 +125,7 @@ def run_loop(cfg, run: Path, job: Job, state: dict, resume: bool, progress: bool
             return run_loop(cfg, run, job, state, resume, progress, own)
     from cg_agent.loop_episodes import EpisodeCounter  # SB3: loaded only when training
 
+    note_machine(state)
     records = RunRecords(run, job.model, keep_through_update=state["update"] if resume else None)
     counter = EpisodeCounter(job.slots_per_episode, stop, state)
     job.model.stop_requested = counter.stop_requested  # DualClipPPO.train asks it before each gradient step

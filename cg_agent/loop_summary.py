@@ -26,6 +26,7 @@ def run_summary(cfg, method: str, state: dict) -> dict:
         "final_eval_success_rate": state["eval_history"][-1]["eval/success_rate"] if state["eval_history"] else None,
         "best_eval_success_rate": state["best_success"],
         "eval_episodes": cfg.eval_episodes,
+        "machines": state.get("machines", []),
     }
 
 

@@ -94,6 +94,43 @@ def test_resume_continues_counters_and_history(tmp_path):
     assert model.num_timesteps >= second["decisions"]  # SB3's counter also holds the discarded in-flight steps
 
 
+def test_the_summary_names_the_machine_of_each_part_of_a_run(tmp_path, monkeypatch):
+    """A fresh run notes its machine; a resume on the same machine adds nothing; one on another machine adds a
+    segment beginning at the update it resumed from (the minutes of each part are that machine's)."""
+    import cg_agent.loop_machine as lm
+
+    run = tmp_path / "run"
+    first = train(tiny_config(episodes=8), run, progress=False)
+    here = first["machines"]
+    assert len(here) == 1 and here[0]["from_update"] == 0 and here[0]["from_wall_seconds"] == 0.0
+    assert set(lm.MACHINE_KEYS) <= set(here[0]) and here[0]["usable_cores"] >= 1
+    assert here[0]["torch_threads"] == _config_threads(run)
+    second = train(None, run, resume=True, episodes=12, progress=False)
+    assert second["machines"] == here
+    real = lm.machine_info
+    monkeypatch.setattr(lm, "machine_info", lambda: {**real(), "cpu": "another CPU", "logical_cores": 64})
+    third = train(None, run, resume=True, episodes=16, progress=False)
+    assert [m["cpu"] for m in third["machines"]] == [here[0]["cpu"], "another CPU"]
+    assert third["machines"][1]["from_update"] == second["updates"]
+    assert third["machines"][1]["from_wall_seconds"] == round(second["wall_seconds"], 1)
+    assert json.loads((run / "summary.json").read_text())["machines"] == third["machines"]
+
+
+def _config_threads(run: Path) -> int:
+    """The torch threads a run's config asked for (what training set)."""
+    return json.loads((run / "config.json").read_text())["torch_threads"]
+
+
+def test_a_state_from_before_the_machine_record_starts_its_list_at_the_resume():
+    from cg_agent.loop_machine import MACHINE_KEYS, note_machine
+
+    info = {k: "x" for k in MACHINE_KEYS} | {"load_1min": 0.5}
+    state = {"update": 7, "wall_seconds": 12.34}
+    note_machine(state, info)
+    note_machine(state, {**info, "load_1min": 1.9})  # the load is not the machine: no new segment
+    assert state["machines"] == [{"from_update": 7, "from_wall_seconds": 12.3, **info}]
+
+
 def test_resume_is_deterministic(tmp_path):
     """Two runs killed and resumed at the same point produce the same weights."""
     import torch
