@@ -4,7 +4,7 @@
 #
 #   bash benchmarks/run_comparison.sh [MINUTES] [AII_SEEDS] [HCT_SEEDS] [OUT_ROOT] [RECORDS]
 #   defaults: 12 "0 1 2 3 4" "0 1 2 3 4" runs/comparison   (40 learning runs: about 4 hours on a 2-core box)
-#   the first comparison (committed in results/comparison/) was: 12 "0 1 2" "0 1"
+#   the first comparison (committed in results/comparison/first/, first implementation) was: 12 "0 1 2" "0 1"
 #
 # RECORDS (optional, e.g. results/comparison/runs) carries the comparison to a fresh machine without checkpoints:
 # each run that finishes has its config.json, summary.json, eval.csv and progress.csv copied to
