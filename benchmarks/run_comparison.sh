@@ -10,6 +10,8 @@
 # each run that finishes has its config.json, summary.json, eval.csv and progress.csv copied to
 # RECORDS/<env>/<method>/seed<S>/, and runs that OUT_ROOT lacks are first restored from there (a finished run's
 # records are all the skip test and `cg-agent compare` read). Commit RECORDS, clone elsewhere, rerun.
+# A finished run is taken as done whatever its config: when a method's defaults change, start the new
+# comparison in a new OUT_ROOT and RECORDS (the first comparison's records are in results/comparison/first/runs).
 #
 # Each learning run is `cg-agent train|baseline ... --minutes MINUTES`. Rerunning the same command carries on
 # where a killed one stopped: finished runs are skipped, interrupted or unfinished ones are resumed from their
