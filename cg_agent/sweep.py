@@ -418,10 +418,14 @@ def _run_on_ray(todo: list[tuple[Trial, dict]], records: list[dict], sweep_dir: 
     in_flight: dict[Any, tuple[Trial, dict]] = {}
     try:
         while pending or in_flight:
+            dispatched = False
             while pending and len(in_flight) < max_concurrent:
                 trial, record = pending.pop(0)
                 in_flight[remote.remote(str(sweep_dir / trial.name), trial.config)] = (trial, record)
                 record["status"] = "running"
+                dispatched = True
+            if dispatched:  # the summary on disk says which trials are running while they run
+                write_summary(sweep_dir, records)
             ready, _ = ray.wait(list(in_flight), num_returns=1, timeout=POLL_SECONDS)
             for ref in ready:
                 trial, record = in_flight.pop(ref)

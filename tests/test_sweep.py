@@ -275,6 +275,25 @@ def test_tiny_grid_in_process(tmp_path, monkeypatch, one_torch_thread):
     assert ray.most_in_flight == 2 and not ray.queued  # max_concurrent held; nothing left behind
 
 
+def test_the_summary_on_disk_shows_the_running_trials_while_they_run(tmp_path, monkeypatch, one_torch_thread):
+    """``sweep_summary.json`` names a trial "running" from its dispatch, not "pending" until it ends."""
+    seen: list[dict[str, str]] = []
+    sweep = tmp_path / "sweep"
+
+    class Watching(InProcessRay):
+        def get(self, ref):  # the trial runs now: what does the summary on disk say?
+            summary = json.loads((sweep / "sweep_summary.json").read_text())
+            seen.append({r["trial"]: r["status"] for r in summary["records"]})
+            return super().get(ref)
+
+    monkeypatch.setattr("cg_agent.sweep._import_ray", lambda: Watching())
+    spec = tiny_spec({"cg.n_clusters": [2, 3, 4]}, episodes=2)
+    names = [t.name for t in expand(spec)]
+    run_sweep(spec, sweep, progress=False, max_concurrent=2)
+    assert seen[0] == {names[0]: "running", names[1]: "running", names[2]: "pending"}
+    assert seen[1][names[0]] == "done" and seen[1][names[2]] == "running"
+
+
 @pytest.fixture(scope="module")
 def local_ray():
     ray = pytest.importorskip("ray")
