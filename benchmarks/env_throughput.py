@@ -19,6 +19,7 @@ import time
 import numpy as np
 
 from baselines.spread_batched import import_mpe2_spread
+from cg_agent.loop_machine import cpu_model
 from cg_envs import aii_v0, hct_v0
 from cg_envs.core.aii_sim import AIISim
 from cg_envs.core.hct_sim import HCTSim
@@ -74,14 +75,8 @@ def time_batched(sim, seconds: float, policy=None, reuse: bool = False) -> float
 
 def machine() -> str:
     """One line describing this machine."""
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
-        cpu = f"{names[0]} x {len(names)}" if names else cpu
-    except OSError:
-        pass
-    return f"{cpu}; {os.cpu_count()} logical CPUs; Python {platform.python_version()}; numpy {np.__version__}"
+    return (f"{cpu_model()} x {os.cpu_count()}; {os.cpu_count()} logical CPUs; Python {platform.python_version()}; "
+            f"numpy {np.__version__}")
 
 
 def main() -> None:

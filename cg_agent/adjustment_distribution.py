@@ -36,7 +36,7 @@ import torch as th
 from stable_baselines3.common.distributions import Distribution
 from torch import nn
 
-from cg_agent.noops import NOOPS
+from cg_agent.policy_options import NOOPS
 
 #: Logit of an impossible choice. Finite so that log-probabilities and entropies stay finite.
 MASKED_LOGIT = -1e9

@@ -101,12 +101,10 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from torch import nn
 
 from cg_agent.adjustment_distribution import MASKED_LOGIT, AdjustmentDistribution
-from cg_agent.noops import NOOPS
+from cg_agent.policy_options import HEADS, NOOPS
 
 OBS_KEYS = ("agents", "targets", "clusters", "agent_cluster", "cluster_target", "time")
 
-HEADS = ("autoregressive", "independent")
-"""The two action-head designs (module docstring, item 3)."""
 
 
 class _TokenEncoder(nn.Module):

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 from cg_agent.cg_core import CGConfig, ResolvedCGConfig
-from cg_agent.noops import NOOPS
+from cg_agent.policy_options import HEADS, NOOPS
 from cg_envs import env_names
 from cg_envs.core.checks import check_int, check_real
 
@@ -206,7 +206,7 @@ class PolicyConfig:
     independent heads, which always do nothing by ``src == dst``."""
 
     def __post_init__(self) -> None:
-        if self.heads not in ("autoregressive", "independent"):
+        if self.heads not in HEADS:
             raise ValueError(f"policy.heads must be 'autoregressive' or 'independent', got {self.heads!r}")
         if self.noop not in NOOPS:
             raise ValueError(f"policy.noop must be one of {list(NOOPS)}, got {self.noop!r}")

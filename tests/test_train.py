@@ -104,7 +104,7 @@ def test_the_summary_names_the_machine_of_each_part_of_a_run(tmp_path, monkeypat
     here = first["machines"]
     assert len(here) == 1 and here[0]["from_update"] == 0 and here[0]["from_wall_seconds"] == 0.0
     assert set(lm.MACHINE_KEYS) <= set(here[0]) and here[0]["usable_cores"] >= 1
-    assert here[0]["torch_threads"] == _config_threads(run)
+    assert here[0]["torch_threads"] == json.loads((run / "config.json").read_text())["torch_threads"]
     second = train(None, run, resume=True, episodes=12, progress=False)
     assert second["machines"] == here
     real = lm.machine_info
@@ -114,11 +114,6 @@ def test_the_summary_names_the_machine_of_each_part_of_a_run(tmp_path, monkeypat
     assert third["machines"][1]["from_update"] == second["updates"]
     assert third["machines"][1]["from_wall_seconds"] == round(second["wall_seconds"], 1)
     assert json.loads((run / "summary.json").read_text())["machines"] == third["machines"]
-
-
-def _config_threads(run: Path) -> int:
-    """The torch threads a run's config asked for (what training set)."""
-    return json.loads((run / "config.json").read_text())["torch_threads"]
 
 
 def test_a_state_from_before_the_machine_record_starts_its_list_at_the_resume():
