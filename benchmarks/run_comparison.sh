@@ -10,8 +10,12 @@
 # each run that finishes has its config.json, summary.json, eval.csv and progress.csv copied to
 # RECORDS/<env>/<method>/seed<S>/, and runs that OUT_ROOT lacks are first restored from there (a finished run's
 # records are all the skip test and `cg-agent compare` read). Commit RECORDS, clone elsewhere, rerun.
-# A finished run is taken as done whatever its config: when a method's defaults change, start the new
-# comparison in a new OUT_ROOT and RECORDS (the first comparison's records are in results/comparison/first/runs).
+# A run is kept only if it is what today's command would make: before anything starts, every finished run (in
+# OUT_ROOT or restored from RECORDS) and every run to be resumed goes through `python -m cg_agent.default_check`,
+# and the script stops with the list of those whose setting is not their method's default or (finished runs)
+# whose budget is not MINUTES. When a method's
+# defaults change, start the new comparison in a new OUT_ROOT and RECORDS (the first comparison's records are in
+# results/comparison/first/runs). PYTHON (default python3) is the interpreter that has cg_agent.
 #
 # Each learning run is `cg-agent train|baseline ... --minutes MINUTES`. Rerunning the same command carries on
 # where a killed one stopped: finished runs are skipped, interrupted or unfinished ones are resumed from their
@@ -24,6 +28,7 @@ AII_SEEDS=${2-0 1 2 3 4}
 HCT_SEEDS=${3-0 1 2 3 4}
 ROOT=${4-runs/comparison}
 RECORDS=${5-}
+PYTHON=${PYTHON-python3}
 export ROOT RECORDS
 RECORD_FILES="config.json summary.json eval.csv progress.csv"
 export RECORD_FILES
@@ -54,13 +59,16 @@ run_job() {  # "RUN_DIR ARGS...": cg-agent ARGS, then the run's records
 }
 export -f finished save_records run_job
 jobs=()
+done_runs=()  # finished learning runs, checked against today's defaults and MINUTES before anything starts
+resumed_runs=()  # checkpointed ones, which resume with their own config: checked against today's defaults
 add_job() {  # run_dir command...: skip a finished run, resume a started one, else start it
   local dir=$1; shift
   restore_records "$dir"
   if finished "$dir"; then
-    save_records "$dir"  # finished before RECORDS was given, or restored from it
+    done_runs+=("$dir")
     return
   elif [ -d "$dir/checkpoints/latest" ]; then
+    resumed_runs+=("$dir")
     jobs+=("$dir train --resume --run-dir $dir --minutes $MINUTES --no-progress")
   else
     # a start killed (SIGKILL, power) before its first checkpoint leaves files but nothing to resume: keep them
@@ -82,21 +90,39 @@ add() {  # env seeds
 }
 add aii "$AII_SEEDS"
 add hct "$HCT_SEEDS"
+floors=()
+for env in aii hct; do
+  for m in random random_cg; do for s in 0 1 2; do floors+=("$ROOT/$env/$m/seed$s"); done; done
+  for m in scripted scripted_cg; do floors+=("$ROOT/$env/$m/seed0"); done
+done
+done_floors=()
+for d in "${floors[@]}"; do
+  restore_records "$d"
+  if [ -f "$d/summary.json" ]; then done_floors+=("$d"); fi
+done
+stale=0
+if [ ${#done_runs[@]} -gt 0 ]; then "$PYTHON" -m cg_agent.default_check --minutes "$MINUTES" "${done_runs[@]}" || stale=1; fi
+if [ ${#resumed_runs[@]} -gt 0 ]; then "$PYTHON" -m cg_agent.default_check "${resumed_runs[@]}" || stale=1; fi
+if [ ${#done_floors[@]} -gt 0 ]; then "$PYTHON" -m cg_agent.default_check "${done_floors[@]}" || stale=1; fi
+if [ $stale -eq 1 ]; then
+  echo "run_comparison.sh: the runs above are not today's defaults; nothing was started. Use a new" \
+       "OUT_ROOT and RECORDS for a new comparison, or move those runs aside to rerun them." >&2
+  exit 1
+fi
+for d in "${done_runs[@]}"; do save_records "$d"; done  # finished before RECORDS was given, or restored from it
 if [ ${#jobs[@]} -gt 0 ]; then
   printf '%s\n' "${jobs[@]}" | xargs -P 2 -I{} bash -c 'run_job "$1"' _ {}
 fi
-for env in aii hct; do
+for env in aii hct; do  # the floors and ceilings (restored above where RECORDS had them)
   for m in random random_cg; do
     for s in 0 1 2; do
       d=$ROOT/$env/$m/seed$s
-      restore_records "$d"
       [ -f "$d/summary.json" ] || cg-agent baseline $m --env $env --seed $s --run-dir $d > /dev/null
       save_records "$d"
     done
   done
   for m in scripted scripted_cg; do
     d=$ROOT/$env/$m/seed0
-    restore_records "$d"
     [ -f "$d/summary.json" ] || cg-agent baseline $m --env $env --run-dir $d > /dev/null
     save_records "$d"
   done

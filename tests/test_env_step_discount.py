@@ -157,7 +157,8 @@ def test_runs_made_before_a_field_existed_are_read_as_they_ran():
 
     cfg = json.loads((Path(__file__).parents[1] / "results/aii/cg_marl_paper_ar/seed0/config.json").read_text())
     assert not {"discount", "lr_decay_start", "lr_decay_end"} & set(cfg["ppo"])
-    assert run_setting(cfg, "cg_marl", "aii") == "policy.noop_bias=<absent>"
+    # the explicit no-op it ran with was aii's default then; today's is the paper's self-move one
+    assert run_setting(cfg, "cg_marl", "aii") == 'policy.noop="explicit", policy.noop_bias=<absent>'
 
 
 def test_on_the_cg_env_the_spans_are_the_tsd_schedule():

@@ -19,6 +19,16 @@ def test_presets_are_the_embedded_configs():
     assert config_file("hct", None) == config_file(None, "hct")
 
 
+def test_the_env_defaults_are_the_papers_setting():
+    """``--env aii`` and ``--env hct``: K = 6 in both, AII at t_deg = 5 on the +1 / -1 reward, HCT at t_deg = 25,
+    and the paper's ``src == dst`` no-op in both (the dataclass default stays the explicit one)."""
+    aii, hct = load_config("aii", None), load_config("hct", None)
+    assert (aii.cg["n_clusters"], aii.cg["t_deg"], aii.cg["env_kwargs"]) == (6, 5, {"reward_mode": "sparse"})
+    assert (hct.cg["n_clusters"], hct.cg["t_deg"]) == (6, 25)
+    assert aii.policy.noop == hct.policy.noop == "self_move"
+    assert load_config(None, "aii_small").policy.noop == "explicit"
+
+
 def test_aii_small_is_a_labelled_demo():
     cfg = load_config(None, "aii_small")
     assert cfg.env == "aii" and cfg.episodes == 20_000
