@@ -1,7 +1,8 @@
 """``benchmarks/run_comparison.sh`` carries a comparison across sessions: with a stand-in ``cg-agent`` on
 ``PATH`` (it only records its arguments), a rerun skips finished runs, resumes checkpointed or interrupted ones,
 moves a start that died before its first checkpoint aside and starts it again, and leaves a run whose lock a
-live process holds where it is."""
+live process holds where it is; a run it would keep or resume that is not today's default setting or budget
+stops it before anything starts (``cg_agent.default_check``)."""
 
 from __future__ import annotations
 
@@ -71,7 +72,8 @@ def _run(root: Path, bin_dir: Path, *extra: str, check: bool = True) -> subproce
 
 
 def _write_run(run: Path, defaults: Path, method: str, summary: dict, **changes) -> None:
-    """A run of ``method`` on AII with today's default config, 1 minute, plus ``changes`` (``section.key``)."""
+    """A run of ``method`` on AII with today's default config, 1 minute, plus ``changes`` (``section__field``
+    keys, ``field`` for a top-level one)."""
     config = json.loads(defaults.read_text())[f"{method}/aii"]
     config["minutes"] = 1.0
     for key, value in changes.items():
