@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
+from cg_agent.cg_core import CGConfig, CGCore
 from tests.helpers import benchmark_module
 
 
@@ -51,5 +53,29 @@ def test_the_script_runs_end_to_end(first_win, tmp_path, monkeypatch, capsys):
     first_win.main()
     text = out.read_text()
     assert "--episodes 6 --chunk 4" in text
+    assert "--graph-seed 0" in text and "graph seed 0" in text
     rows = [line for line in text.splitlines() if line.startswith("| uniform")]
-    assert len(rows) == 2 and all("| 6 |" in r for r in rows)
+    assert len(rows) == 4 and all("| 6 |" in r for r in rows)
+
+
+def test_uniform_self_move_takes_valid_sources_uniformly_and_any_destination(first_win):
+    """The untrained self-move controller: the source uniform over the valid ones, the destination uniform over
+    all ``S`` (itself included, the no-op), so each half does nothing with probability ``1 / S``."""
+    core = CGCore(CGConfig(env="aii"), 4000)
+    core.reset(seed=5)
+    valid_ac, valid_cd = core.graph.valid_sources()
+    rows = np.arange(core.n_envs)
+    mu = first_win.uniform_self_move_mu(core, np.random.default_rng(0))
+    for (src, dst, valid, n) in ((mu[:, 0], mu[:, 1], valid_ac, core.n_clusters),
+                                 (mu[:, 2], mu[:, 3], valid_cd, core.n_targets)):
+        assert valid[rows, src].all()
+        assert np.bincount(dst, minlength=n).min() > 0 and dst.max() < n
+        assert abs((src == dst).mean() - 1 / n) < 0.02  # 4,000 draws: sd of the share <= 0.006
+        first = valid.argmax(1)  # every valid source is drawn, each about equally often in each slot
+        assert (src == first).mean() == pytest.approx((1 / valid.sum(1)).mean(), abs=0.03)
+    core.graph.set_init(np.zeros(core.n_agents, dtype=np.int64), np.zeros(core.n_clusters, dtype=np.int64))
+    core.graph.reset()
+    _, valid_cd = core.graph.valid_sources()
+    assert valid_cd[:, 0].all() and valid_cd[:, 1:].sum() == 0  # every cluster on target 0
+    mu = first_win.uniform_self_move_mu(core, np.random.default_rng(1))
+    assert (mu[:, 2] == 0).all()  # the only valid target source
