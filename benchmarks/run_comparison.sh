@@ -13,7 +13,7 @@
 # A run is kept only if it is what today's command would make: before anything starts, every finished run (in
 # OUT_ROOT or restored from RECORDS) and every run to be resumed goes through `python -m cg_agent.default_check`,
 # and the script stops with the list of those whose setting is not their method's default or (finished runs)
-# whose budget is not MINUTES. When a method's
+# whose budget is not MINUTES, removing again the runs it had just restored from RECORDS (OUT_ROOT as it was). When a method's
 # defaults change, start the new comparison in a new OUT_ROOT and RECORDS (the first comparison's records are in
 # results/comparison/first/runs). PYTHON (default python3) is the interpreter that has cg_agent.
 #
@@ -51,6 +51,7 @@ restore_records() {  # run_dir: a finished run's records from RECORDS where OUT_
   if [ -d "$dir" ] && [ -n "$(ls -A "$dir")" ]; then return 0; fi
   mkdir -p "$dir"
   for f in $RECORD_FILES; do if [ -f "$src/$f" ]; then cp "$src/$f" "$dir/"; fi; done
+  restored+=("$dir")
 }
 run_job() {  # "RUN_DIR ARGS...": cg-agent ARGS, then the run's records
   local dir=${1%% *}
@@ -59,6 +60,7 @@ run_job() {  # "RUN_DIR ARGS...": cg-agent ARGS, then the run's records
 }
 export -f finished save_records run_job
 jobs=()
+restored=()  # run dirs this invocation filled from RECORDS (removed again if the check below refuses)
 done_runs=()  # finished learning runs, checked against today's defaults and MINUTES before anything starts
 resumed_runs=()  # checkpointed ones, which resume with their own config: checked against today's defaults
 add_job() {  # run_dir command...: skip a finished run, resume a started one, else start it
@@ -105,6 +107,7 @@ if [ ${#done_runs[@]} -gt 0 ]; then "$PYTHON" -m cg_agent.default_check --minute
 if [ ${#resumed_runs[@]} -gt 0 ]; then "$PYTHON" -m cg_agent.default_check "${resumed_runs[@]}" || stale=1; fi
 if [ ${#done_floors[@]} -gt 0 ]; then "$PYTHON" -m cg_agent.default_check "${done_floors[@]}" || stale=1; fi
 if [ $stale -eq 1 ]; then
+  for d in "${restored[@]}"; do rm -rf "$d"; done  # copies made just now; RECORDS keeps the originals
   echo "run_comparison.sh: the runs above are not today's defaults; nothing was started. Use a new" \
        "OUT_ROOT and RECORDS for a new comparison, or move those runs aside to rerun them." >&2
   exit 1

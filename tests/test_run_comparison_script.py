@@ -168,6 +168,7 @@ def test_the_first_comparisons_records_are_refused_as_records_of_a_new_one(tmp_p
     assert done.returncode == 1 and not calls.exists()
     assert f"{root}/aii/cg_marl/seed0: made with a setting other than today's default cg_marl on aii" in done.stderr
     assert "budget 12.0 minutes" in done.stderr and 'reward_mode="intercept_bonus"' in done.stderr
+    assert not list(root.glob("*/*/seed*/*"))  # the records it had copied in are gone again: OUT_ROOT as it was
 
 
 def test_default_check_reads_only_json_and_names_a_bad_file(tmp_path: Path) -> None:
