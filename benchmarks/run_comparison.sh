@@ -13,9 +13,9 @@
 # A run is kept only if it is what today's command would make: before anything starts, every finished run (in
 # OUT_ROOT or restored from RECORDS) and every run to be resumed goes through `python -m cg_agent.default_check`,
 # and the script stops with the list of those whose setting is not their method's default or (finished runs)
-# whose budget is not MINUTES, removing again the runs it had just restored from RECORDS (OUT_ROOT as it was). When a method's
-# defaults change, start the new comparison in a new OUT_ROOT and RECORDS (the first comparison's records are in
-# results/comparison/first/runs). PYTHON (default python3) is the interpreter that has cg_agent.
+# whose budget is not MINUTES, removing again the runs it had just restored from RECORDS (OUT_ROOT as it was).
+# When a method's defaults change, start the new comparison in a new OUT_ROOT and RECORDS (the first comparison's
+# records are in results/comparison/first/runs). PYTHON (default python3) is the interpreter that has cg_agent.
 #
 # Each learning run is `cg-agent train|baseline ... --minutes MINUTES`. Rerunning the same command carries on
 # where a killed one stopped: finished runs are skipped, interrupted or unfinished ones are resumed from their
