@@ -116,18 +116,10 @@ for d in "${done_runs[@]}"; do save_records "$d"; done  # finished before RECORD
 if [ ${#jobs[@]} -gt 0 ]; then
   printf '%s\n' "${jobs[@]}" | xargs -P 2 -I{} bash -c 'run_job "$1"' _ {}
 fi
-for env in aii hct; do  # the floors and ceilings (restored above where RECORDS had them)
-  for m in random random_cg; do
-    for s in 0 1 2; do
-      d=$ROOT/$env/$m/seed$s
-      [ -f "$d/summary.json" ] || cg-agent baseline $m --env $env --seed $s --run-dir $d > /dev/null
-      save_records "$d"
-    done
-  done
-  for m in scripted scripted_cg; do
-    d=$ROOT/$env/$m/seed0
-    [ -f "$d/summary.json" ] || cg-agent baseline $m --env $env --run-dir $d > /dev/null
-    save_records "$d"
-  done
+for d in "${floors[@]}"; do  # the floors and ceilings (restored above where RECORDS had them)
+  rel=${d#"$ROOT"/}; env=${rel%%/*}; m=${rel#*/}; m=${m%%/*}
+  case $m in random*) seed=(--seed "${d##*seed}");; *) seed=();; esac  # the scripted ones take no seed
+  [ -f "$d/summary.json" ] || cg-agent baseline "$m" --env "$env" "${seed[@]}" --run-dir "$d" > /dev/null
+  save_records "$d"
 done
 cg-agent compare $ROOT/*/*/seed* --out $ROOT/compare

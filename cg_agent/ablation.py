@@ -144,7 +144,7 @@ def _default_config(env: str) -> dict:
     from cg_agent.methods import get_method
 
     m = get_method(METHOD)
-    return m.config_from_dict(m.config_data(env, None, [])).to_dict()
+    return m.load_config(env).to_dict()
 
 
 ROLLOUT_KEYS = ("ppo.n_steps", "ppo.batch_size")

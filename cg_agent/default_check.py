@@ -5,8 +5,7 @@ made under an older default (another no-op encoding, another reward) or another 
 for today's. Before it starts anything, the script passes those runs to this check, which names each one whose
 setting (``cg_agent.run_setting``: its config against its method's embedded default on its env) is not
 ``"default"`` or, for finished runs, whose ``--minutes`` budget is not the comparison's, and exits 1 if there
-is any. Reading a run's files never
-runs code: ``config.json`` and ``summary.json`` are parsed as JSON.
+is any. Reading a run's files never runs code: ``config.json`` and ``summary.json`` are parsed as JSON.
 
     python -m cg_agent.default_check [--minutes M] RUN_DIR...
 """

@@ -104,7 +104,7 @@ def run_setting(config: dict[str, Any], method: str, env: str) -> str:
         m = get_method(method)
     except ValueError:
         return f"unknown (method {method} not installed)"
-    default = m.config_from_dict(m.config_data(env, None, [])).to_dict()
+    default = m.load_config(env).to_dict()
     # what the run wrote, not a re-validated copy: re-validating would fill a field added since the run was
     # made with today's default and hide that the run predates it (it shows as ``key=<absent>``)
     diff = setting_diff(config, default)

@@ -31,11 +31,7 @@ def defaults(tmp_path_factory) -> Path:
     """Today's default config of every method the script runs, on both envs (``"method/env"`` keys)."""
     from cg_agent.methods import get_method
 
-    out = {}
-    for name in METHODS:
-        method = get_method(name)
-        for env in ("aii", "hct"):
-            out[f"{name}/{env}"] = method.config_from_dict(method.config_data(env, None, [])).to_dict()
+    out = {f"{name}/{env}": get_method(name).load_config(env).to_dict() for name in METHODS for env in ("aii", "hct")}
     path = tmp_path_factory.mktemp("defaults") / "defaults.json"
     path.write_text(json.dumps(out))
     return path
