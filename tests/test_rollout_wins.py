@@ -1,0 +1,25 @@
+"""benchmarks/rollout_wins.py: wins per update from the rollout success rate, and the report of a committed run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from tests.helpers import benchmark_module
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def test_wins_per_update_is_the_rate_times_the_episodes_each_update_finished():
+    wins = benchmark_module("rollout_wins").wins_per_update
+    progress = [{"episodes": "100", "rollout/success_rate": "0.0"},
+                {"episodes": "300", "rollout/success_rate": "0.005"},  # 200 episodes: 1 win
+                {"episodes": "350", "rollout/success_rate": ""},  # no episode finished
+                {"episodes": "400", "rollout/success_rate": "0.04"}]  # 50 episodes: 2 wins
+    assert wins(progress) == [(300, 1), (400, 2)]
+
+
+def test_the_committed_bonus_run_reads_as_its_row_says(capsys):
+    benchmark_module("rollout_wins").main([str(REPO / "results/aii/cg_marl_bonus_ar/seed0")])
+    out = capsys.readouterr().out
+    assert "**4 won** (4 up to 100,000 episodes, 0 after)" in out
+    assert "14,687, 55,406, 85,893, 88,374" in out
