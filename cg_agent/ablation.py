@@ -272,7 +272,8 @@ def table_rows(table: Table) -> list[dict[str, Any]]:
     ``unfinished``; for ``m`` in ``success``, ``return`` (final evaluation): ``m``, ``m_sd``, ``m_per_seed``;
     ``success_iqm``, ``success_iqm_ci``; ``success_poi``: ``[P(cell > main cell), low, high]`` (None for the
     main cell or when it did not run); ``trend`` (``trend``); ``episodes`` and ``minutes`` (means, at the
-    evaluation read). A value with no finished run has ``seeds`` 0 and None statistics.
+    evaluation read) and ``minutes_max`` (the longest run's training minutes there, to check a cap per
+    trial). A value with no finished run has ``seeds`` 0 and None statistics.
     """
     abl = table.ablation
     main = table.cells.get(abl.default)
@@ -298,7 +299,8 @@ def table_rows(table: Table) -> list[dict[str, Any]]:
         row["trend"] = trend(row["paper_success"], abl.paper_success.get(abl.default), row["success_poi"],
                              len(runs), 0 if main is None else len(main))
         row["episodes"] = float(np.mean([float(r.evals[-1]["episodes"]) for r in runs]))
-        row["minutes"] = float(np.mean([float(r.evals[-1]["wall_seconds"]) / 60 for r in runs]))
+        minutes = [float(r.evals[-1]["wall_seconds"]) / 60 for r in runs]
+        row["minutes"], row["minutes_max"] = float(np.mean(minutes)), max(minutes)
         rows.append(row)
     return rows
 
@@ -331,7 +333,7 @@ def markdown(env: str, tables: list[Table], rows: list[list[dict[str, Any]]], bu
         out += [f"## {table_title(table)}", "",
                 f"| {k} | paper success | seeds | success mean +- sd | success IQM [95% CI] | "
                 f"P(this > {k}={main}) [95% CI] | trend vs paper | return mean +- sd | episodes (mean) | "
-                "minutes (mean) |",
+                "minutes (mean / max) |",
                 "|---:|---:|---:|---:|---:|---:|---|---:|---:|---:|"]
         for r in table_rows_:
             if not r["seeds"]:
@@ -345,7 +347,7 @@ def markdown(env: str, tables: list[Table], rows: list[list[dict[str, Any]]], bu
             out.append(f"| {r['value']} | {_pct(r['paper_success'])} | {r['seeds']} | "
                        f"{_pm(r['success'], r['success_sd'], True)} | {r['success_iqm']:.1%} [{lo:.1%}, {hi:.1%}] | "
                        f"{poi_cell} | {r['trend']} | {_pm(r['return'], r['return_sd'], False)} | "
-                       f"{r['episodes']:,.0f} | {r['minutes']:.1f} |")
+                       f"{r['episodes']:,.0f} | {r['minutes']:.1f} / {r['minutes_max']:.1f} |")
         few = [r for r in table_rows_ if 0 < r["seeds"] < PER_SEED_BELOW]
         if few:
             out += ["", f"Per-seed final values (cells with fewer than {PER_SEED_BELOW} seeds): "

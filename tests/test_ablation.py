@@ -199,6 +199,9 @@ def test_a_budget_reads_every_run_at_the_same_point(tmp_path):
     _, tables = build_tables(find_runs([tmp_path]), Budget(minutes=1.5))
     t15 = {r["value"]: r for r in table_rows(tables[0])}[15]
     assert t15["episodes"] == 2000 and t15["minutes"] == 2.0  # where the runs were read
+    _, tables = build_tables(find_runs([tmp_path]), Budget())  # at the ends: 3, 3, 3 and 1 minutes
+    t15 = {r["value"]: r for r in table_rows(tables[0])}[15]
+    assert (t15["minutes"], t15["minutes_max"]) == (2.5, 3.0)
     with pytest.raises(AblationError, match="--at-minutes must be > 0"):
         Budget(minutes=0)
 
