@@ -27,7 +27,10 @@ instead of at its end: its first evaluation at or past N training episodes / M m
 reaches its budget, then evaluates), so a trial of budget M read at M is read at its end; a run that stopped
 short of the budget is left out and counted, so longer runs can stand in for trials of a shorter budget and
 every cell is read at the same point. All runs must share one
-evaluation protocol (the number of evaluation episodes).
+evaluation protocol (the number of evaluation episodes). ``--cap-minutes M`` checks a cap on training time per
+trial: the table's notes give the largest episode budget that every run reaches within M minutes of training
+(``within_cap``: a reading ``--at-episodes`` at or below it is within the cap for every run) and name the cells
+read past it.
 
 Outputs in ``--out``: ``ablation.md``, ``ablation.json`` (the tables' numbers) and ``ablation_curves.png``
 (success against training episodes, one panel per table: each cell's IQM over seeds with its 95% bootstrap
@@ -239,6 +242,43 @@ def _load(run: Path) -> Run:
         raise AblationError(str(exc)) from None
 
 
+@dataclass(frozen=True)
+class Cap:
+    """A cap on training minutes per trial, and what the runs reached within it."""
+
+    minutes: float
+    episodes: int
+    """The largest episode budget every run reaches within the cap: the least, over runs, of the episodes at
+    a run's last evaluation within ``minutes`` (0 when some run has no evaluation within it)."""
+    run: Path
+    """The run that sets ``episodes``."""
+
+
+def within_cap(run_dirs: list[Path], minutes: float) -> Cap:
+    """The largest episode budget at which every finished CG-MARL run among ``run_dirs`` is read within
+    ``minutes`` of training.
+
+    Reading at N picks a run's first evaluation at or past N episodes (``Budget.read``); evaluations come in
+    order, so that one is within the cap exactly when N is at most the episodes of the run's last evaluation
+    within it.
+
+    Raises:
+        AblationError: ``minutes`` is not > 0, or no run has records.
+    """
+    if not minutes > 0:
+        raise AblationError(f"--cap-minutes must be > 0, got {minutes}")
+    reached: list[tuple[int, Path]] = []
+    for run in run_dirs:
+        if _read_config(run).get("method", METHOD) != METHOD or not has_records(run):
+            continue
+        inside = [e for e in _load(run).evals if float(e["wall_seconds"]) <= minutes * 60]
+        reached.append((int(float(inside[-1]["episodes"])) if inside else 0, run))
+    if not reached:
+        raise AblationError("no finished run to check against --cap-minutes")
+    episodes, run = min(reached, key=lambda er: (er[0], str(er[1])))
+    return Cap(minutes, episodes, run)
+
+
 def _mean_sd(values: np.ndarray) -> tuple[float, float | None]:
     return float(values.mean()), (float(values.std(ddof=1)) if values.size > 1 else None)
 
@@ -325,9 +365,22 @@ def table_title(table: Table) -> str:
     return f"{table.ablation.key} at {fixed}; setting: {label}"
 
 
-def markdown(env: str, tables: list[Table], rows: list[list[dict[str, Any]]], budget: Budget | None = None) -> str:
-    """The tables as Markdown, each with its per-seed values and trend notes."""
+def cap_note(cap: Cap, tables: list[Table], rows: list[list[dict[str, Any]]]) -> str:
+    """The cap's line under the title: the largest budget within it, and the cells read past it."""
+    past = [f"{_short(t.ablation.key)}={r['value']} ({r['minutes_max']:.1f} min)"
+            for t, table_rows_ in zip(tables, rows, strict=True) for r in table_rows_
+            if r["seeds"] and r["minutes_max"] > cap.minutes]
+    return (f"Cap: {cap.minutes:g} minutes of training per trial. The largest episode budget that every run "
+            f"reaches within it: {cap.episodes:,} episodes (set by {cap.run.parent.name}/{cap.run.name}). "
+            + (f"Read past the cap: {', '.join(past)}." if past else "Every run is read within the cap."))
+
+
+def markdown(env: str, tables: list[Table], rows: list[list[dict[str, Any]]], budget: Budget | None = None,
+             cap: Cap | None = None) -> str:
+    """The tables as Markdown, each with its per-seed values and trend notes (and the cap's line, if any)."""
     out = [f"# The paper's ablations on {env}", "", f"Every run read {(budget or Budget()).label()}.", ""]
+    if cap is not None:
+        out += [cap_note(cap, tables, rows), ""]
     for table, table_rows_ in zip(tables, rows, strict=True):
         k, main = _short(table.ablation.key), table.ablation.default
         out += [f"## {table_title(table)}", "",
@@ -404,20 +457,25 @@ def curves_png(tables: list[Table], path: Path, n_grid: int = 100) -> None:
     plt.close(fig)
 
 
-def ablation(paths: list[Path], out: Path, budget: Budget | None = None) -> list[dict[str, Any]]:
+def ablation(paths: list[Path], out: Path, budget: Budget | None = None,
+             cap_minutes: float | None = None) -> list[dict[str, Any]]:
     """Write ``ablation.md``, ``ablation.json`` and ``ablation_curves.png`` for the runs in ``paths`` into ``out``,
-    each run read at ``budget`` (default: at its end).
+    each run read at ``budget`` (default: at its end), with the cap's line when ``cap_minutes`` is given.
 
     Returns:
-        One record per table: ``ablation`` (the varied key), ``fixed``, ``setting`` and ``rows`` (``table_rows``).
+        One record per table: ``ablation`` (the varied key), ``fixed``, ``setting`` and ``rows`` (``table_rows``);
+        with a cap also ``cap`` (``minutes``, ``episodes_within``: ``Cap.episodes``).
     """
-    env, tables = build_tables(find_runs(paths), budget)
+    run_dirs = find_runs(paths)
+    cap = None if cap_minutes is None else within_cap(run_dirs, cap_minutes)
+    env, tables = build_tables(run_dirs, budget)
     rows = [table_rows(t) for t in tables]
     out.mkdir(parents=True, exist_ok=True)
-    (out / "ablation.md").write_text(markdown(env, tables, rows, budget))
+    (out / "ablation.md").write_text(markdown(env, tables, rows, budget, cap))
     read_at = (budget or Budget()).label()
+    extra = {} if cap is None else {"cap": {"minutes": cap.minutes, "episodes_within": cap.episodes}}
     records = [{"env": env, "read": read_at, "ablation": t.ablation.key, "fixed": dict(t.ablation.fixed),
-                "setting": t.setting, "rows": r} for t, r in zip(tables, rows, strict=True)]
+                "setting": t.setting, "rows": r, **extra} for t, r in zip(tables, rows, strict=True)]
     (out / "ablation.json").write_text(json.dumps(records, indent=1))
     curves_png(tables, out / "ablation_curves.png")
     return records

@@ -195,7 +195,8 @@ def _cmd_ablation(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} is a file, not a directory")
-    records = ablation([Path(p) for p in args.runs], out, Budget(args.at_episodes, args.at_minutes))
+    records = ablation([Path(p) for p in args.runs], out, Budget(args.at_episodes, args.at_minutes),
+                       cap_minutes=args.cap_minutes)
     print((out / "ablation.md").read_text(), end="")
     print(f"wrote {args.out}/ablation.md, ablation.json, ablation_curves.png ({len(records)} tables)")
     return 0
@@ -372,6 +373,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--at-minutes", type=float, default=None,
                    help="read every run where a run of M minutes of training would end: its first evaluation at or "
                    "past M (default: at its end)")
+    p.add_argument("--cap-minutes", type=float, default=None,
+                   help="a cap on training minutes per trial: the notes give the largest episode budget every run "
+                   "reaches within it and the cells read past it")
     p.set_defaults(func=_cmd_ablation)
 
     p = sub.add_parser("sweep", help="train a grid of settings x seeds as CG-MARL runs on Ray (skips finished "

@@ -12,7 +12,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cg_agent.ablation import AblationError, Budget, ablation, build_tables, find_runs, table_rows, trend
+from cg_agent.ablation import (
+    AblationError,
+    Budget,
+    ablation,
+    build_tables,
+    find_runs,
+    table_rows,
+    trend,
+    within_cap,
+)
 from cg_agent.cli import main
 from cg_agent.env_specs import cg_spec
 from cg_agent.methods import get_method
@@ -29,9 +38,11 @@ def _default(env: str = "hct") -> dict:
 
 
 def make_run(path: Path, seed: int, success: list[float], ret: float = 0.5, env: str = "hct",
-             sets: dict | None = None, finished: bool = True, interrupted: bool = False) -> Path:
+             sets: dict | None = None, finished: bool = True, interrupted: bool = False,
+             minutes_apart: float = 1.0) -> Path:
     """A run directory: the default config with ``sets`` (``{"cg.t_deg": 15}``) and an evaluation history
-    of ``success`` at 1,000 episodes apart (return ``ret`` at the last one)."""
+    of ``success`` at 1,000 episodes and ``minutes_apart`` minutes of training apart (return ``ret`` at the
+    last one)."""
     config = copy.deepcopy(_default(env))
     config["seed"] = seed
     for key, value in (sets or {}).items():
@@ -43,12 +54,12 @@ def make_run(path: Path, seed: int, success: list[float], ret: float = 0.5, env:
         w = csv.DictWriter(f, fieldnames=EVAL_COLUMNS)
         w.writeheader()
         for i, s in enumerate(success):
-            w.writerow({"update": i, "episodes": 1000 * i, "env_steps": 150_000 * i, "wall_seconds": 60.0 * i,
-                        "eval/success_rate": s, "eval/return": ret if i == len(success) - 1 else 0.0,
-                        "eval/ep_length": 150})
+            w.writerow({"update": i, "episodes": 1000 * i, "env_steps": 150_000 * i,
+                        "wall_seconds": 60.0 * minutes_apart * i, "eval/success_rate": s,
+                        "eval/return": ret if i == len(success) - 1 else 0.0, "eval/ep_length": 150})
     if finished:
         summary = {"env": env, "method": "cg_marl", "seed": seed, "updates": len(success), "episodes":
-                   1000 * (len(success) - 1), "env_steps": 1, "wall_seconds": 60.0 * (len(success) - 1)}
+                   1000 * (len(success) - 1), "env_steps": 1, "wall_seconds": 60.0 * minutes_apart * (len(success) - 1)}
         if interrupted:
             summary["interrupted"] = "SIGINT"
         (path / "summary.json").write_text(json.dumps(summary))
@@ -204,6 +215,30 @@ def test_a_budget_reads_every_run_at_the_same_point(tmp_path):
     assert (t15["minutes"], t15["minutes_max"]) == (2.5, 3.0)
     with pytest.raises(AblationError, match="--at-minutes must be > 0"):
         Budget(minutes=0)
+
+
+def test_a_cap_gives_the_largest_budget_within_it_and_the_cells_read_past_it(tmp_path):
+    # evaluations 1,000 episodes apart: three runs at 1 minute apart, one slow run at 2 minutes apart
+    for seed in range(3):
+        make_run(tmp_path / "t15" / f"seed{seed}", seed, [0.0, 0.2, 0.4, 1.0], sets=T15)
+    slow = make_run(tmp_path / "t15" / "seed3", 3, [0.0, 0.3, 0.5, 0.9], sets=T15, minutes_apart=2.0)
+    cap = within_cap(find_runs([tmp_path]), 3.0)
+    assert (cap.minutes, cap.episodes, cap.run) == (3.0, 1000, slow)  # its last evaluation within 3 min: 1,000
+    assert within_cap(find_runs([tmp_path]), 0.5).episodes == 0  # no slow-run evaluation past the start
+    with pytest.raises(AblationError, match="--cap-minutes must be > 0"):
+        within_cap(find_runs([tmp_path]), 0.0)
+    # at the ends the slow run is read at 6 min, past the cap; at the cap's budget every run is within it
+    assert main(["ablation", str(tmp_path), "--out", str(tmp_path / "o"), "--cap-minutes", "3"]) == 0
+    text = (tmp_path / "o" / "ablation.md").read_text()
+    assert ("Cap: 3 minutes of training per trial. The largest episode budget that every run reaches within it: "
+            "1,000 episodes (set by t15/seed3). Read past the cap: t_deg=15 (6.0 min).") in text
+    assert main(["ablation", str(tmp_path), "--out", str(tmp_path / "o"), "--cap-minutes", "3",
+                 "--at-episodes", "1000"]) == 0
+    assert "Every run is read within the cap." in (tmp_path / "o" / "ablation.md").read_text()
+    record = json.loads((tmp_path / "o" / "ablation.json").read_text())[0]
+    assert record["cap"] == {"minutes": 3.0, "episodes_within": 1000}
+    assert {r["value"]: r["minutes_max"] for r in record["rows"] if r["seeds"]}[15] == 2.0
+    assert main(["ablation", str(tmp_path), "--out", str(tmp_path / "o"), "--cap-minutes", "-1"]) == 2
 
 
 def test_cli_budget_is_written_down(tmp_path):
