@@ -20,8 +20,10 @@ t_deg = 5, +1/-1 reward), over the same seeded episodes (episode ``k`` seeded ``
   sampled as in training and deterministic as evaluated, through the whole episode and with its head start
   followed by no-ops: how far its head start is from holding every invader.
 
-For each: success, the mean loss time, the mean number of invaders with at least two designated hunters after
-the head start (``held by >= 2``), the share of episodes in which all of them are, and the success among those.
+For each: success, the share of wins that came at the time limit (the invaders held off until step
+``max_cycles``; the others cleared the threat by pushing every invader away), the mean loss time, the mean
+number of invaders with at least two designated hunters after the head start (``held by >= 2``), the share of
+episodes in which all of them are, and the success among those.
 """
 
 from __future__ import annotations
@@ -101,13 +103,15 @@ def layout(sizes: list[int], n_agents: int, n_clusters: int, parked_target: int)
 def row(name: str, ctrl: Recorder, cfg: CGConfig, episodes: int, graph_init=None) -> str:
     """One Markdown row: ``ctrl`` over ``episodes`` seeded episodes (episode ``k`` seeded ``k``)."""
     s = evaluate_controller(ctrl, cfg, episodes, seed=0, graph_init=graph_init)
+    max_cycles = CGCore(cfg, 1).sim.max_cycles  # a win at the time limit held on; earlier it cleared the threat
     success, lengths = np.asarray(s.success), np.asarray(s.lengths)
     assert ctrl.coverage is not None
     held_by = (ctrl.coverage >= 2).sum(1)  # (E,) invaders with >= 2 designated hunters
     held = held_by == ctrl.coverage.shape[1]
     loss_time = f"{lengths[~success].mean():.1f}" if (~success).any() else "-"
     when_held = f"{success[held].mean():.1%}" if held.any() else "-"
-    return (f"| {name} | {success.mean():.2%} ({int(success.sum())} of {len(success)}) | {loss_time} "
+    at_limit = f"{(lengths[success] == max_cycles).mean():.1%}" if success.any() else "-"
+    return (f"| {name} | {success.mean():.2%} ({int(success.sum())} of {len(success)}) | {at_limit} | {loss_time} "
             f"| {held_by.mean():.2f} | {held.mean():.2%} | {when_held} |")
 
 
@@ -147,9 +151,9 @@ def main() -> None:
         ("five single hunters, one per invader", layout([1] * 5, N, K, parked)),
         ("four pairs and one single hunter", layout([2, 2, 2, 2, 1], N, K, parked)),
     ]
-    lines = ["| graph / head start (then no-ops unless said) | success | mean loss time (steps) "
-             "| invaders held by >= 2 | all five held | success when all held |",
-             "|---|---:|---:|---:|---:|---:|"]
+    lines = ["| graph / head start (then no-ops unless said) | success | wins at the time limit "
+             "| mean loss time (steps) | invaders held by >= 2 | all five held | success when all held |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
     for name, graph_init in by_hand:
         lines.append(row(name, Recorder(noop), cfg, args.episodes, graph_init))
         print(lines[-1], flush=True)

@@ -18,7 +18,8 @@ sparse by default: nothing until the episode ends, then +1 (all landmarks surviv
   ``x <- x + 0.1 v`` (terminal speed 0.571). The reference caps only the x-y speed; we do not copy that.
 * Invaders pick the landmark nearest to them at reset and push toward it every step (unit direction),
   never retargeting. An invader with ``n`` hunters within ``hold_radius=0.3`` (inclusive) has its own force
-  scaled by ``1 - 0.55 n`` (not clamped): one hunter slows it, two about balance it, three reverse it.
+  scaled by ``1 - 0.55 n`` (not clamped): one hunter slows it, two about balance it (a slight reversal, -0.1),
+  three reverse it.
 * Order inside a step: hold counts from the positions at the start of the step; all movers integrate;
   then loss, threat-cleared and time limit are tested on the new positions.
 

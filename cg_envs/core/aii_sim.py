@@ -45,7 +45,7 @@ class AIIConfig:
     """Shaping per unit of distance in ``reward_mode="dense_diagnostic"`` (ours, a diagnostic): each step adds
     ``dense_scale * (phi(t+1) - phi(t))`` with the potential ``phi = sum_i (d_i - c_i)``: ``d_i`` invader ``i``'s
     distance to its own goal landmark (pushing it away pays) and ``c_i`` the mean distance from invader ``i``
-    to its ``min(3, H)`` nearest hunters (closing in on it pays; three hunters are what a hold needs).
+    to its ``min(3, H)`` nearest hunters (closing in on it pays; two hunters hold an invader off, three push it away).
 
     Potential-based with gamma = 1 (Ng, Harada & Russell 1999), so an episode's shaping telescopes to
     ``dense_scale * (phi(T) - phi(0))``. It is not policy-invariant here (the final potential is not zeroed,
