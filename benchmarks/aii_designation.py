@@ -21,7 +21,9 @@ t_deg = 5, +1/-1 reward), over the same seeded episodes (episode ``k`` seeded ``
   followed by no-ops: how far its head start is from holding every invader.
 
 For each: success, the share of wins that came at the time limit (the invaders held off until step
-``max_cycles``; the others cleared the threat by pushing every invader away), the mean loss time, the mean
+``max_cycles``; the others cleared the threat by pushing every invader away), the mean loss time, the
+designation moves per head start (``src != dst`` in the designation half) and the share of them sent to an
+invader (uniform destinations over all 15 targets send 4 / 14 to 5 / 14 of the moves there), the mean
 number of invaders with at least two designated hunters after the head start (``held by >= 2``), the share of
 episodes in which all of them are, and the success among those.
 """
@@ -50,22 +52,32 @@ def noop(obs: dict, core: CGCore) -> np.ndarray:
 
 class Recorder:
     """A controller ``act(obs, core) -> (B, 4)``: ``head`` in the head start, ``then`` afterwards; records each
-    slot's designated hunters per invader ``(B, I)`` at its first decision after the head start."""
+    slot's designated hunters per invader ``(B, I)`` at its first decision after the head start, and counts the
+    first head start's designation moves (``src != dst``) and those whose destination is an invader."""
 
     def __init__(self, head: Part, then: Part = noop) -> None:
         self.head, self.then = head, then
         self.coverage: np.ndarray | None = None
+        self.designation_moves = 0
+        self.to_invaders = 0
 
     def __call__(self, obs: dict, core: CGCore) -> np.ndarray:
         in_head = core.sim.t < core.config.head_start_steps
+        n_inv = core.sim.config.n_invaders
         if self.coverage is None and not in_head.any():
-            graph, n_inv = core.graph, core.sim.config.n_invaders
+            graph = core.graph
             self.coverage = np.einsum("bk,bkt->bt", graph.counts(), graph.cluster_onehot())[:, :n_inv]
         if in_head.all():
-            return self.head(obs, core)
-        if not in_head.any():
-            return self.then(obs, core)
-        return np.where(in_head[:, None], self.head(obs, core), self.then(obs, core))
+            mu = self.head(obs, core)
+        elif not in_head.any():
+            mu = self.then(obs, core)
+        else:
+            mu = np.where(in_head[:, None], self.head(obs, core), self.then(obs, core))
+        if self.coverage is None:  # every slot is still in its first head start (they start together)
+            moved = mu[:, 2] != mu[:, 3]
+            self.designation_moves += int(moved.sum())
+            self.to_invaders += int((moved & (mu[:, 3] < n_inv)).sum())
+        return mu
 
 
 def designation_head(rng: np.random.Generator, destinations: np.ndarray) -> Part:
@@ -111,8 +123,10 @@ def row(name: str, ctrl: Recorder, cfg: CGConfig, episodes: int, graph_init=None
     loss_time = f"{lengths[~success].mean():.1f}" if (~success).any() else "-"
     when_held = f"{success[held].mean():.1%}" if held.any() else "-"
     at_limit = f"{(lengths[success] == max_cycles).mean():.1%}" if success.any() else "-"
+    moves = ctrl.designation_moves / len(success)
+    to_inv = f"{ctrl.to_invaders / ctrl.designation_moves:.1%}" if ctrl.designation_moves else "-"
     return (f"| {name} | {success.mean():.2%} ({int(success.sum())} of {len(success)}) | {at_limit} | {loss_time} "
-            f"| {held_by.mean():.2f} | {held.mean():.2%} | {when_held} |")
+            f"| {moves:.2f} | {to_inv} | {held_by.mean():.2f} | {held.mean():.2%} | {when_held} |")
 
 
 def main() -> None:
@@ -152,8 +166,9 @@ def main() -> None:
         ("four pairs and one single hunter", layout([2, 2, 2, 2, 1], N, K, parked)),
     ]
     lines = ["| graph / head start (then no-ops unless said) | success | wins at the time limit "
-             "| mean loss time (steps) | invaders held by >= 2 | all five held | success when all held |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+             "| mean loss time (steps) | designation moves per head start | of them to an invader "
+             "| invaders held by >= 2 | all five held | success when all held |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for name, graph_init in by_hand:
         lines.append(row(name, Recorder(noop), cfg, args.episodes, graph_init))
         print(lines[-1], flush=True)

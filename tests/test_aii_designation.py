@@ -54,3 +54,14 @@ def test_designation_head_keeps_clusters_and_moves_only_to_the_given_targets(des
     assert moved.any()
     assert valid_cd[np.flatnonzero(moved), mu[moved, 2]].all()
     assert (mu[moved, 3] < 5).all()  # destinations are invaders
+
+
+def test_recorder_counts_only_the_first_head_starts_designation_moves(designation):
+    cfg = CGConfig(env="aii")
+    to_invaders = designation.Recorder(designation.designation_head(np.random.default_rng(0), np.arange(5)))
+    evaluate_controller(to_invaders, cfg, 8, seed=0)
+    assert 0 < to_invaders.designation_moves <= 8 * 15  # at most one per head-start decision and slot
+    assert to_invaders.to_invaders == to_invaders.designation_moves
+    idle = designation.Recorder(designation.noop)
+    evaluate_controller(idle, cfg, 8, seed=0)
+    assert idle.designation_moves == idle.to_invaders == 0
