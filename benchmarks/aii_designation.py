@@ -60,10 +60,12 @@ class Recorder:
         self.coverage: np.ndarray | None = None
         self.designation_moves = 0
         self.to_invaders = 0
+        self.max_cycles = 0  # the env's horizon, read from the core on the first call
 
     def __call__(self, obs: dict, core: CGCore) -> np.ndarray:
         in_head = core.sim.t < core.config.head_start_steps
         n_inv = core.sim.config.n_invaders
+        self.max_cycles = int(core.sim.max_cycles)
         if self.coverage is None and not in_head.any():
             graph = core.graph
             self.coverage = np.einsum("bk,bkt->bt", graph.counts(), graph.cluster_onehot())[:, :n_inv]
@@ -115,14 +117,14 @@ def layout(sizes: list[int], n_agents: int, n_clusters: int, parked_target: int)
 def row(name: str, ctrl: Recorder, cfg: CGConfig, episodes: int, graph_init=None) -> str:
     """One Markdown row: ``ctrl`` over ``episodes`` seeded episodes (episode ``k`` seeded ``k``)."""
     s = evaluate_controller(ctrl, cfg, episodes, seed=0, graph_init=graph_init)
-    max_cycles = CGCore(cfg, 1).sim.max_cycles  # a win at the time limit held on; earlier it cleared the threat
     success, lengths = np.asarray(s.success), np.asarray(s.lengths)
     assert ctrl.coverage is not None
     held_by = (ctrl.coverage >= 2).sum(1)  # (E,) invaders with >= 2 designated hunters
     held = held_by == ctrl.coverage.shape[1]
     loss_time = f"{lengths[~success].mean():.1f}" if (~success).any() else "-"
     when_held = f"{success[held].mean():.1%}" if held.any() else "-"
-    at_limit = f"{(lengths[success] == max_cycles).mean():.1%}" if success.any() else "-"
+    # a win at the time limit held the invaders off; an earlier one cleared the threat
+    at_limit = f"{(lengths[success] == ctrl.max_cycles).mean():.1%}" if success.any() else "-"
     moves = ctrl.designation_moves / len(success)
     to_inv = f"{ctrl.to_invaders / ctrl.designation_moves:.1%}" if ctrl.designation_moves else "-"
     return (f"| {name} | {success.mean():.2%} ({int(success.sum())} of {len(success)}) | {at_limit} | {loss_time} "
