@@ -155,7 +155,8 @@ def test_the_derived_presets_name_only_what_they_change():
     ('base = 3\n', "base must be a file path or a preset name"),
     ('base = ""\n', "base must be a file path or a preset name"),
     ('base = "no_such_preset"\n',
-     r"neither a file next to it nor an embedded preset \(aii, aii_intercept_first \(an addition\), aii_small"),
+     r"neither a file next to it nor an embedded preset \(aii, aii_bonus \(an addition\), "
+     r"aii_intercept_first \(an addition\), aii_small"),
     ('base = "loop.toml"\n', "in a cycle"),
     ('base = "broken.toml"\n', "broken.toml is not valid TOML"),
 ])
@@ -185,4 +186,23 @@ def test_aii_intercept_first_is_the_recorded_addition_run():
     for section, keys in changed.items():
         ours = {k: v for k, v in preset.to_dict()[section].items() if k not in keys}
         assert ours == {k: v for k, v in default[section].items() if k not in keys}
+    assert {**preset.to_dict(), "cg": None, "ppo": None} == {**default, "cg": None, "ppo": None}
+
+
+def test_aii_bonus_is_the_recorded_addition_run():
+    """``--config aii_bonus`` resolves to the committed runs' config (but their seed and budget), so
+    ``results/aii/cg_marl_bonus_ent01/`` is one flag away; it is labelled, and it is aii's default but for the
+    reference code's reward and entropy coefficient."""
+    root = Path(__file__).parents[1] / "results/aii/cg_marl_bonus_ent01"
+    runs = sorted(root.glob("seed*/config.json"))
+    assert runs
+    for run in runs:
+        recorded = json.loads(run.read_text())
+        preset = load_config(None, "aii_bonus", seed=recorded["seed"], episodes=recorded["episodes"])
+        assert preset.to_dict() == recorded
+    assert config_file(None, "aii_bonus").read_text().startswith("# ADDITION PRESET, not the paper's")
+    default = load_config("aii", None, seed=recorded["seed"], episodes=recorded["episodes"]).to_dict()
+    assert preset.cg["env_kwargs"] == {"reward_mode": "intercept_bonus"} and preset.ppo.ent_coef == 0.01
+    assert {**preset.to_dict()["cg"], "env_kwargs": None} == {**default["cg"], "env_kwargs": None}
+    assert {**preset.to_dict()["ppo"], "ent_coef": None} == {**default["ppo"], "ent_coef": None}
     assert {**preset.to_dict(), "cg": None, "ppo": None} == {**default, "cg": None, "ppo": None}
