@@ -169,40 +169,39 @@ def test_a_bad_base_is_a_clear_error(tmp_path, text, match):
         load_config(None, str(mine))
 
 
-def test_aii_intercept_first_is_the_recorded_addition_run():
-    """``--config aii_intercept_first`` resolves to the committed head-start-prior run's config (but its seed),
-    so ``results/aii/cg_marl_hsonly/`` is one flag away; it is labelled, and it is aii's default but for its
-    additions and the rollout shape that fits their 15-decision episodes."""
-    root = Path(__file__).parents[1] / "results/aii/cg_marl_hsonly"
-    for run in sorted(root.glob("seed*/config.json")):
+def _check_recorded_addition(name: str, results: str, changed: dict[str, set[str]]):
+    """Check that ``--config NAME`` resolves to every committed run's ``config.json`` under ``results`` (but its
+    seed and budget), is labelled as an addition, and equals aii's default but for the keys in ``changed``
+    (section -> keys). Returns the preset as resolved for the last run."""
+    runs = sorted((Path(__file__).parents[1] / results).glob("seed*/config.json"))
+    assert runs
+    for run in runs:
         recorded = json.loads(run.read_text())
-        preset = load_config(None, "aii_intercept_first", seed=recorded["seed"], episodes=recorded["episodes"])
+        preset = load_config(None, name, seed=recorded["seed"], episodes=recorded["episodes"])
         assert preset.to_dict() == recorded
-    assert config_file(None, "aii_intercept_first").read_text().startswith("# ADDITION PRESET, not the paper's")
-    cg = preset.cg_config()
-    assert (cg.t_deg, cg.head_start_dst, cg.head_start_noop) == (140, ("invader",), False)
+    assert config_file(None, name).read_text().startswith("# ADDITION PRESET, not the paper's")
     default = load_config("aii", None, seed=recorded["seed"], episodes=recorded["episodes"]).to_dict()
-    changed = {"cg": {"t_deg", "head_start_dst", "head_start_noop"}, "ppo": {"n_steps", "batch_size"}}
     for section, keys in changed.items():
         ours = {k: v for k, v in preset.to_dict()[section].items() if k not in keys}
         assert ours == {k: v for k, v in default[section].items() if k not in keys}
     assert {**preset.to_dict(), "cg": None, "ppo": None} == {**default, "cg": None, "ppo": None}
+    return preset
+
+
+def test_aii_intercept_first_is_the_recorded_addition_run():
+    """``--config aii_intercept_first`` resolves to the committed head-start-prior run's config (but its seed),
+    so ``results/aii/cg_marl_hsonly/`` is one flag away; it is labelled, and it is aii's default but for its
+    additions and the rollout shape that fits their 15-decision episodes."""
+    changed = {"cg": {"t_deg", "head_start_dst", "head_start_noop"}, "ppo": {"n_steps", "batch_size"}}
+    preset = _check_recorded_addition("aii_intercept_first", "results/aii/cg_marl_hsonly", changed)
+    cg = preset.cg_config()
+    assert (cg.t_deg, cg.head_start_dst, cg.head_start_noop) == (140, ("invader",), False)
 
 
 def test_aii_bonus_is_the_recorded_addition_run():
     """``--config aii_bonus`` resolves to the committed runs' config (but their seed and budget), so
     ``results/aii/cg_marl_bonus_ent01/`` is one flag away; it is labelled, and it is aii's default but for the
     reference code's reward and entropy coefficient."""
-    root = Path(__file__).parents[1] / "results/aii/cg_marl_bonus_ent01"
-    runs = sorted(root.glob("seed*/config.json"))
-    assert runs
-    for run in runs:
-        recorded = json.loads(run.read_text())
-        preset = load_config(None, "aii_bonus", seed=recorded["seed"], episodes=recorded["episodes"])
-        assert preset.to_dict() == recorded
-    assert config_file(None, "aii_bonus").read_text().startswith("# ADDITION PRESET, not the paper's")
-    default = load_config("aii", None, seed=recorded["seed"], episodes=recorded["episodes"]).to_dict()
+    changed = {"cg": {"env_kwargs"}, "ppo": {"ent_coef"}}
+    preset = _check_recorded_addition("aii_bonus", "results/aii/cg_marl_bonus_ent01", changed)
     assert preset.cg["env_kwargs"] == {"reward_mode": "intercept_bonus"} and preset.ppo.ent_coef == 0.01
-    assert {**preset.to_dict()["cg"], "env_kwargs": None} == {**default["cg"], "env_kwargs": None}
-    assert {**preset.to_dict()["ppo"], "ent_coef": None} == {**default["ppo"], "ent_coef": None}
-    assert {**preset.to_dict(), "cg": None, "ppo": None} == {**default, "cg": None, "ppo": None}
